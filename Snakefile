@@ -1,0 +1,19 @@
+# hands3d: synchronised multi-camera videos -> 3D hand landmarks.
+# Run the demo: snakemake --cores 2 ; your data: snakemake --cores 2 --config sessions=sheet.tsv
+
+configfile: "config/config.yaml"
+
+
+include: "rules/common.smk"
+include: "rules/demo.smk"
+include: "rules/landmarks.smk"
+include: "rules/association.smk"
+include: "rules/triangulation.smk"
+include: "rules/plots.smk"
+include: "rules/evaluation.smk"
+
+
+rule all:
+    input:
+        all_outputs,
+    default_target: True

@@ -1,0 +1,22 @@
+# Which detection in which camera belongs to which hand: hand_id, person, side.
+
+
+rule associate_hands:
+    input:
+        landmarks=landmark_files,
+        calibrations=calibration_files,
+    output:
+        "results/{session}/tracks.parquet",
+    params:
+        cameras=lambda wc: cameras_of(wc.session),
+        association=config["association"],
+        code=CODE["association"],
+    log:
+        "logs/associate_hands/{session}.log",
+    benchmark:
+        "benchmarks/associate_hands/{session}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    script:
+        "../scripts/associate_hands.py"

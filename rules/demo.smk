@@ -1,0 +1,24 @@
+# The embedded synthetic demo: videos, calibrations and exact 3D ground truth per session.
+
+
+rule synthesize_demo:
+    output:
+        videos=expand("resources/demo/{{session}}/{camera}.mp4", camera=config["demo"]["cameras"]),
+        calibrations=expand("resources/demo/{{session}}/{camera}.yaml", camera=config["demo"]["cameras"]),
+        ground_truth="resources/demo/{session}/ground_truth.parquet",
+    params:
+        session=lambda wc: config["demo"]["sessions"][wc.session],
+        cameras=config["demo"]["cameras"],
+        fps=config["demo"]["fps"],
+        code=CODE["demo"],
+    wildcard_constraints:
+        session="|".join(map(re.escape, DEMO_SESSIONS)) if DEMO_SESSIONS else "(?!)",
+    log:
+        "logs/synthesize_demo/{session}.log",
+    benchmark:
+        "benchmarks/synthesize_demo/{session}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    script:
+        "../scripts/synthesize_demo.py"

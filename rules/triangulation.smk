@@ -1,0 +1,25 @@
+# Undistortion, confidence-weighted DLT, refinement through the full lens model, filtering.
+
+
+rule triangulate_hands:
+    input:
+        tracks="results/{session}/tracks.parquet",
+        landmarks=landmark_files,
+        calibrations=calibration_files,
+    output:
+        hands3d="results/{session}/hands3d.parquet",
+        errors="results/{session}/reprojection_errors.parquet",
+    params:
+        cameras=lambda wc: cameras_of(wc.session),
+        triangulation=config["triangulation"],
+        filtering=config["filtering"],
+        code=CODE["triangulation"],
+    log:
+        "logs/triangulate_hands/{session}.log",
+    benchmark:
+        "benchmarks/triangulate_hands/{session}.tsv"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    script:
+        "../scripts/triangulate_hands.py"

@@ -1,0 +1,21 @@
+"""Snakemake adapter: per-session summary and, where ground truth exists, its metrics."""
+
+from hands3d.calibration import load_cameras
+from hands3d.evaluation import evaluate
+from hands3d.logs import log_to_file
+from hands3d.summary import session_summary
+from hands3d.tables import read_metadata, read_table, write_json
+
+log_to_file(snakemake.log[0])
+names = list(snakemake.params.cameras)
+cameras = load_cameras(list(zip(names, snakemake.input.calibrations)))
+landmarks = {name: read_table(path, "landmarks") for name, path in zip(names, snakemake.input.landmarks)}
+frames = {name: read_metadata(path)["video_facts"]["frames"] for name, path in zip(names, snakemake.input.landmarks)}
+hands3d = read_table(snakemake.input.hands3d, "hands3d")
+metrics = None
+if snakemake.input.ground_truth:
+    metrics = evaluate(hands3d, read_table(snakemake.input.ground_truth[0], "ground_truth"), cameras,
+                       match_threshold=snakemake.params.evaluation["match_threshold"])
+summary = session_summary(snakemake.wildcards.session, landmarks, frames,
+                          read_table(snakemake.input.tracks, "tracks"), hands3d, metrics)
+write_json(summary, snakemake.output[0])

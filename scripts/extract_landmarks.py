@@ -1,0 +1,11 @@
+"""Snakemake adapter: MediaPipe Hands over one session x camera video."""
+
+from hands3d.landmarks import LandmarkParams, extract_landmarks
+from hands3d.logs import log_to_file
+from hands3d.tables import write_table
+
+log_to_file(snakemake.log[0])
+table, facts = extract_landmarks(snakemake.input.video, LandmarkParams.from_dict(snakemake.params.landmarks))
+write_table(table, snakemake.output[0], "landmarks",
+            {"session": snakemake.wildcards.session, "camera": snakemake.wildcards.camera,
+             "video": snakemake.input.video, "video_facts": facts, "params": snakemake.params.landmarks})

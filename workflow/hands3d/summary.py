@@ -1,0 +1,61 @@
+"""Per-session summaries and the all-sessions table results/summary.tsv."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+#: column order of summary.tsv (ground-truth columns are empty where a session has none)
+SUMMARY_COLUMNS = [
+    "session", "frames", "cameras", "detections", "hand_tracks", "hands_reconstructed",
+    "reprojection_error_median_px", "reprojection_error_p95_px",
+    "mpjpe_mm", "median_hand_error_mm", "recall", "ghost_rate",
+    "id_switches", "ids_per_gt_hand", "person_accuracy", "side_accuracy",
+]
+
+
+def session_summary(session: str, landmarks: Mapping[str, pd.DataFrame], frames: Mapping[str, int],
+                    tracks: pd.DataFrame, hands3d: pd.DataFrame,
+                    ground_truth_metrics: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Counts, reprojection-error figures and (where ground truth exists) its metrics, for one session."""
+    errors = hands3d.drop_duplicates(["frame", "hand_id", "landmark"])["reprojection_error_px"].to_numpy()
+    summary: dict[str, Any] = {
+        "session": session,
+        "frames": int(min(frames.values())) if frames else 0,
+        "frames_per_camera": {c: int(n) for c, n in frames.items()},
+        "cameras": ",".join(landmarks),
+        "detections_per_camera": {c: int(t[["frame", "detection"]].drop_duplicates().shape[0])
+                                  for c, t in landmarks.items()},
+        "hand_tracks": int(tracks["hand_id"].nunique()),
+        "hands_reconstructed": int(hands3d[["frame", "hand_id"]].drop_duplicates().shape[0]),
+        "reprojection_error_median_px": float(np.median(errors)) if errors.size else float("nan"),
+        "reprojection_error_p95_px": float(np.percentile(errors, 95)) if errors.size else float("nan"),
+        "ground_truth": dict(ground_truth_metrics) if ground_truth_metrics is not None else None,
+    }
+    summary["detections"] = " ".join(f"{c}:{n}" for c, n in summary["detections_per_camera"].items())
+    return summary
+
+
+def summary_table(paths: Sequence[str | Path]) -> pd.DataFrame:
+    """One row per session from the per-session evaluation JSON files, in the given order."""
+    rows = []
+    for path in paths:
+        data = json.loads(Path(path).read_text())
+        row = {k: data.get(k) for k in SUMMARY_COLUMNS}
+        for key, value in (data.get("ground_truth") or {}).items():
+            if key in SUMMARY_COLUMNS:
+                row[key] = value
+        rows.append(row)
+    return pd.DataFrame(rows, columns=SUMMARY_COLUMNS)
+
+
+def write_summary_table(table: pd.DataFrame, path: str | Path) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    table.to_csv(tmp, sep="\t", index=False, float_format="%.4g", na_rep="")
+    tmp.replace(path)

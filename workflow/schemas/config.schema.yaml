@@ -1,0 +1,71 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: hands3d configuration (config/config.yaml)
+type: object
+properties:
+  sessions:
+    type: string
+    description: path of the sessions sheet (TSV)
+  demo:
+    type: object
+    default: {}
+    properties:
+      cameras:
+        type: array
+        items: {type: string, pattern: "^[A-Za-z0-9_-]+$"}
+        minItems: 2
+        default: [FC1, FC2]
+      fps: {type: number, exclusiveMinimum: 0, default: 25.0}
+      sessions:
+        type: object
+        default: {}
+        propertyNames: {pattern: "^[A-Za-z0-9_-]+$"}
+        additionalProperties:
+          type: object
+          properties:
+            seed: {type: integer, minimum: 0}
+            n_frames: {type: integer, minimum: 1}
+          required: [seed, n_frames]
+          additionalProperties: false
+    additionalProperties: false
+  landmarks:
+    type: object
+    default: {}
+    properties:
+      max_num_hands: {type: integer, minimum: 1, maximum: 16, default: 4}
+      model_complexity: {type: integer, enum: [0, 1], default: 1}
+      min_detection_confidence: {type: number, minimum: 0, maximum: 1, default: 0.5}
+      min_tracking_confidence: {type: number, minimum: 0, maximum: 1, default: 0.5}
+      mirrored: {type: boolean, default: false}
+      progress_every: {type: integer, minimum: 1, default: 50}
+    additionalProperties: false
+  association:
+    type: object
+    default: {}
+  triangulation:
+    type: object
+    default: {}
+    properties:
+      refine: {type: boolean, default: true}
+      loss: {type: string, enum: [soft_l1, huber, linear], default: soft_l1}
+      loss_scale_px: {type: number, exclusiveMinimum: 0, default: 4.0}
+      max_iterations: {type: integer, minimum: 0, maximum: 200, default: 15}
+      exclude_worst_view_px: {type: [number, "null"], exclusiveMinimum: 0, default: null}
+    additionalProperties: false
+  filtering:
+    type: object
+    default: {}
+    properties:
+      min_confidence: {type: number, minimum: 0, maximum: 1, default: 0.5}
+      max_reprojection_error_px: {type: [number, "null"], exclusiveMinimum: 0, default: 15.0}
+      require_complete: {type: boolean, default: true}
+      max_bone_length: {type: [number, "null"], exclusiveMinimum: 0, default: 120.0}
+      max_hand_span: {type: [number, "null"], exclusiveMinimum: 0, default: 280.0}
+    additionalProperties: false
+  evaluation:
+    type: object
+    default: {}
+    properties:
+      match_threshold: {type: number, exclusiveMinimum: 0, default: 100.0}
+    additionalProperties: false
+required: [sessions]
+additionalProperties: false
