@@ -83,15 +83,22 @@ def _check_cameras(cameras: Sequence[Camera]) -> list[Camera]:
 
 # ---------------------------------------------------------------------------------------------- DLT
 def _image_normalisation(P: np.ndarray) -> np.ndarray:
-    """(3, 3) similarity taking the pixels of projection P to O(1) coordinates centred on its principal point."""
-    from scipy.linalg import rq
+    """(3, 3) similarity taking the pixels of projection P to O(1) coordinates centred on its principal point.
 
-    k, _ = rq(P[:, :3])
-    k = k / k[2, 2]
-    f = 0.5 * (abs(k[0, 0]) + abs(k[1, 1]))
+    With P[:, :3] = lambda K R, the principal point is (m1 . m3, m2 . m3) / |m3|^2 and the focal lengths are
+    |m_i - c_i m3| / |m3| (m_i the rows of P[:, :3]).
+    """
+    m = P[:, :3]
+    n3 = float(m[2] @ m[2])
+    if not np.isfinite(n3) or n3 <= 0.0:
+        return np.eye(3)
+    cx, cy = (m[0] @ m[2]) / n3, (m[1] @ m[2]) / n3
+    fx = np.linalg.norm(m[0] - cx * m[2]) / np.sqrt(n3)
+    fy = np.linalg.norm(m[1] - cy * m[2]) / np.sqrt(n3)
+    f = 0.5 * (fx + fy)
     if not np.isfinite(f) or f <= 0.0:
         return np.eye(3)
-    return np.array([[1.0 / f, 0.0, -k[0, 2] / f], [0.0, 1.0 / f, -k[1, 2] / f], [0.0, 0.0, 1.0]])
+    return np.array([[1.0 / f, 0.0, -cx / f], [0.0, 1.0 / f, -cy / f], [0.0, 0.0, 1.0]])
 
 
 def triangulate_dlt(points: np.ndarray, weights: np.ndarray | None, projections: np.ndarray) -> np.ndarray:
@@ -103,9 +110,9 @@ def triangulate_dlt(points: np.ndarray, weights: np.ndarray | None, projections:
     Returns (N, 3) world points; NaN where fewer than two views saw the point.
 
     Conditioning (H&Z §4.4.4): per view, pixels are centred on the principal point and divided by the focal
-    length (both read from P by RQ decomposition), and the world is centred and scaled on the camera centres.
+    length (both read from P), and the world is centred and scaled on the camera centres.
     Each view's two rows are normalised to unit norm before weighting, so a view's influence is set
-    by its weight alone. Solved for all N at once with a batched eigen-decomposition of A^T A (N, 4, 4).
+    by its weight alone. Solved for all N at once from the normal equations A^T A (N, 4, 4).
     """
     projections = np.asarray(projections, dtype=np.float64)
     if projections.ndim != 3 or projections.shape[1:] != (3, 4):
@@ -146,30 +153,43 @@ def triangulate_dlt(points: np.ndarray, weights: np.ndarray | None, projections:
         norms = np.sqrt((rows * rows).sum(axis=2, keepdims=True))
         norms[norms == 0.0] = 1.0
         rows = rows * (w[:, v, None, None] / norms)
-        ata += np.einsum("mri,mrj->mij", rows, rows)
-    _, vecs = np.linalg.eigh(ata)
-    h = vecs[:, :, 0]  # eigenvector of the smallest eigenvalue
-    h = h @ world.T
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xyz = h[:, :3] / h[:, 3:4]
+        ata += rows.transpose(0, 2, 1) @ rows
+    # Minimise |A [X; 1]|^2 over the normalised X (the scene is never at infinity after world normalisation):
+    # the 3x3 normal equations, solved in closed form for all points; the homogeneous eigen-solution is the
+    # fallback for the rare ill-conditioned point.
+    xyz_n = _solve_sym3(ata[:, :3, :3], -ata[:, :3, 3])
+    bad = ~np.isfinite(xyz_n).all(axis=1) | (np.abs(xyz_n).max(axis=1) > 1e6)
+    if bad.any():
+        _, vecs = np.linalg.eigh(ata[bad])
+        hb = vecs[:, :, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xyz_n[bad] = hb[:, :3] / hb[:, 3:4]
+    xyz = xyz_n * scale + origin
     result[ok] = xyz
     return result
 
 
 # ---------------------------------------------------------------------------------------------- robust loss
-def _loss_rho_and_weight(z: np.ndarray, loss: str) -> tuple[np.ndarray, np.ndarray]:
-    """rho(z) and rho'(z) for z = squared scaled residual (scipy.optimize.least_squares conventions)."""
+def _loss(z: np.ndarray, loss: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """rho(z), rho'(z), rho''(z) for z = squared scaled residual (scipy.optimize.least_squares conventions)."""
     if loss == "linear":
-        return z, np.ones_like(z)
+        one = np.ones_like(z)
+        return z, one, np.zeros_like(z)
     if loss == "soft_l1":
-        t = np.sqrt(1.0 + z)
-        return 2.0 * (t - 1.0), 1.0 / t
+        t = 1.0 + z
+        sq = np.sqrt(t)
+        return 2.0 * (sq - 1.0), 1.0 / sq, -0.5 / (t * sq)
     if loss == "huber":
         small = z <= 1.0
         sq = np.sqrt(np.where(small, 1.0, z))
-        return np.where(small, z, 2.0 * sq - 1.0), np.where(small, 1.0, 1.0 / sq)
+        return (
+            np.where(small, z, 2.0 * sq - 1.0),
+            np.where(small, 1.0, 1.0 / sq),
+            np.where(small, 0.0, -0.5 / (sq * sq * sq)),
+        )
     if loss == "cauchy":
-        return np.log1p(z), 1.0 / (1.0 + z)
+        t = 1.0 + z
+        return np.log1p(z), 1.0 / t, -1.0 / (t * t)
     raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
 
 
@@ -234,9 +254,10 @@ def refine_points(
 
     i.e. the robust loss acts on each view's Euclidean reprojection error. Loss "linear" is plain weighted least
     squares (identical to scipy.optimize.least_squares(method="lm") on residuals sqrt(w_v) e_v).
-    Solved by batched Levenberg-Marquardt (Marquardt diagonal scaling) with IRLS weights rho'(z); the 3x3 normal
+    Solved by batched Levenberg-Marquardt (Marquardt diagonal scaling) with IRLS weights rho'(z) plus the
+    second-order loss term along each residual (so robust losses converge quadratically too); the 3x3 normal
     equations are solved in closed form for all points at once. A point is frozen once its step moves every
-    reprojection by less than ``tolerance_px`` (or after ``max_iterations``). Points with fewer than two usable
+    reprojection by less than ``tolerance_px`` (or after ``max_iterations`` evaluations). Points with fewer than two usable
     views are returned unchanged. Returns (N, 3).
     """
     cameras = _check_cameras(cameras)
@@ -257,58 +278,90 @@ def refine_points(
 
     scale2 = float(loss_scale_px) ** 2
     obs = np.where(weights[..., None] > 0.0, pixels, 0.0)
+    n_res = 2 * len(cameras)
 
-    def evaluate(points: np.ndarray, idx: np.ndarray, jacobian: bool):
-        proj, jac = _project_all(points, cameras, jacobian)
+    def evaluate(points: np.ndarray, idx: np.ndarray):
+        """Residuals (M, 2V), Jacobians (M, 2V, 3), robust cost (M,) and IRLS weights (M, 2V) at points."""
+        proj, jac = _project_all(points, cameras, True)
         w = weights[idx]
+        used = w > 0.0
         res = proj - obs[idx]
         sq = (res * res).sum(axis=2)
-        # A used view that projects to NaN (behind the camera) makes the candidate invalid.
-        bad = ~np.isfinite(sq) & (w > 0.0)
-        sq = np.where(w > 0.0, sq, 0.0)
-        rho, drho = _loss_rho_and_weight(sq / scale2, loss)
+        # A used view that projects to NaN (point behind that camera) makes the cost infinite.
+        bad = (~np.isfinite(sq) & used).any(axis=1)
+        sq = np.where(used, sq, 0.0)
+        z = sq / scale2
+        rho, drho, d2rho = _loss(z, loss)
         cost = (w * rho).sum(axis=1) * scale2
-        cost[bad.any(axis=1)] = np.inf
-        return res, cost, w * drho, jac
+        cost[bad] = np.inf
+        # Second-order term of the robust loss along each view's residual (Triggs et al. 2000, as scipy does):
+        # per view the Gauss-Newton Hessian is w J^T (rho' I + 2 rho'' e e^T / s^2) J. The curvature along e,
+        # rho' + 2 rho'' z, is clamped at 10 % of rho' (Cauchy beyond its inflection point).
+        along = np.maximum(drho + 2.0 * d2rho * z, 0.1 * drho)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            corr = np.where(sq > 0.0, w * (along - drho) / sq, 0.0)  # (M, V), <= 0
+        omega = np.repeat(w * drho, 2, axis=1)
+        corr = np.where(np.isfinite(corr), corr, 0.0)
+        res = res.reshape(-1, n_res)
+        jac = jac.reshape(-1, n_res, 3)
+        if np.isnan(res.sum()) or np.isnan(jac.sum()):
+            res = np.where(np.isfinite(res) & (omega > 0.0), res, 0.0)
+            jac = np.where(np.isfinite(jac), jac, 0.0)
+            omega = np.where(np.isfinite(omega), omega, 0.0)
+        return res, jac, cost, omega, corr
 
+    n_views = len(cameras)
     x = out[active]
-    res, cost, irls, jac = evaluate(x, active, True)
-    lam = np.full(active.size, 1e-3)
+    res, jac, cost, omega, corr = evaluate(x, active)
+    lam = np.full(active.size, 1e-6)
     for _iteration in range(max_iterations):
         if active.size == 0:
             break
-        # Gauss-Newton normal equations with IRLS weights (first-order IRLS model of the robust loss).
-        jw = jac * irls[:, :, None, None]
-        jw = np.where(np.isfinite(jw), jw, 0.0)
-        jac0 = np.where(np.isfinite(jac), jac, 0.0)
-        res0 = np.where(np.isfinite(res), res, 0.0)
-        hess = np.einsum("mvki,mvkj->mij", jw, jac0)
-        grad = np.einsum("mvki,mvk->mi", jw, res0)
-        diag = hess[:, [0, 1, 2], [0, 1, 2]]
+        # Gauss-Newton normal equations with IRLS weights (the usual first-order IRLS model of the robust loss),
+        # Marquardt-damped: (J^T W J + lambda diag(J^T W J)) dx = -J^T W r.
+        jw_t = (jac * omega[:, :, None]).transpose(0, 2, 1)  # (M, 3, 2V)
+        hess = jw_t @ jac
+        grad = (jw_t @ res[:, :, None])[:, :, 0]
+        if loss != "linear":
+            jte = (jac * res[:, :, None]).reshape(-1, n_views, 2, 3).sum(axis=2)  # (M, V, 3) J_v^T e_v
+            hess += (jte * corr[:, :, None]).transpose(0, 2, 1) @ jte
         damped = hess.copy()
-        damped[:, [0, 1, 2], [0, 1, 2]] += lam[:, None] * np.maximum(diag, 1e-12)
+        diag = damped[:, [0, 1, 2], [0, 1, 2]]
+        damped[:, [0, 1, 2], [0, 1, 2]] = diag + lam[:, None] * np.maximum(diag, 1e-12)
         step = -_solve_sym3(damped, grad)
+        step_ok = np.isfinite(step).all(axis=1)
+        step[~step_ok] = 0.0
+        # Largest predicted pixel motion (squared) of the step over the views used.
+        motion = (jac @ step[:, :, None])[:, :, 0] * (omega > 0.0)
+        motion = (motion * motion).reshape(-1, n_views, 2).sum(axis=2).max(axis=1)
+        # Converged: a step that moves no reprojection by more than tolerance_px is taken without evaluating it.
+        small = step_ok & (motion < tolerance_px * tolerance_px)
+        if small.any():
+            out[active[small]] = x[small] + step[small]
+            keep = ~small
+            active, x, res, jac, cost, omega, corr, lam, step, step_ok = (
+                active[keep], x[keep], res[keep], jac[keep], cost[keep], omega[keep], corr[keep], lam[keep],
+                step[keep], step_ok[keep],
+            )
+            if active.size == 0:
+                break
         candidate = x + step
-        c_res, c_cost, c_irls, c_jac = evaluate(candidate, active, True)
-        accept = c_cost <= cost
-        accept &= np.isfinite(step).all(axis=1)
-        # Predicted pixel motion of the step in every used view.
-        motion = np.einsum("mvki,mi->mvk", jac0, np.where(np.isfinite(step), step, 0.0))
-        motion = np.sqrt((motion * motion).sum(axis=2)).max(axis=1)
-        x = np.where(accept[:, None], candidate, x)
-        res = np.where(accept[:, None, None], c_res, res)
-        cost = np.where(accept, c_cost, cost)
-        irls = np.where(accept[:, None], c_irls, irls)
-        jac = np.where(accept[:, None, None, None], c_jac, jac)
+        c_res, c_jac, c_cost, c_omega, c_corr = evaluate(candidate, active)
+        accept = (c_cost <= cost) & step_ok
+        x[accept] = candidate[accept]
+        res[accept] = c_res[accept]
+        jac[accept] = c_jac[accept]
+        cost[accept] = c_cost[accept]
+        omega[accept] = c_omega[accept]
+        corr[accept] = c_corr[accept]
         lam = np.where(accept, np.maximum(lam * 0.1, 1e-9), lam * 10.0)
-        # Converged when the step moves no reprojection by more than tolerance_px (accepted or not: the
-        # step is then negligible either way); frozen when damping explodes (no descent possible).
-        done = (motion < tolerance_px) | (lam > 1e8)
-        if done.any():
-            out[active[done]] = x[done]
-            keep = ~done
-            active, x, res, cost, irls, jac, lam = (
-                active[keep], x[keep], res[keep], cost[keep], irls[keep], jac[keep], lam[keep]
+        # Frozen when damping explodes (no descent direction left).
+        stuck = lam > 1e8
+        if stuck.any():
+            out[active[stuck]] = x[stuck]
+            keep = ~stuck
+            active, x, res, jac, cost, omega, corr, lam = (
+                active[keep], x[keep], res[keep], jac[keep], cost[keep], omega[keep], corr[keep], lam[keep]
             )
     if active.size:
         out[active] = x
