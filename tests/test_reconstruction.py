@@ -1,0 +1,135 @@
+"""Triangulation stage on exact synthetic observations: geometry, filtering, schemas, ground-truth metrics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import hand_points, landmarks_from_hands
+from hands3d.evaluation import evaluate
+from hands3d.reconstruction import FilterParams, TriangulationParams, plausible_hands, reconstruct
+from hands3d.tables import SCHEMAS, check_schema, conform
+
+WRISTS = {0: np.array([-150.0, -80.0, 1300.0]), 1: np.array([120.0, -60.0, 1100.0])}
+
+
+def scene(n_frames: int = 5) -> dict[int, list[np.ndarray]]:
+    """Two hands moving slowly; hand 1 rotated."""
+    return {f: [hand_points(WRISTS[0] + [3.0 * f, 0, 0]), hand_points(WRISTS[1] + [0, 2.0 * f, 0], 0.4)]
+            for f in range(n_frames)}
+
+
+def oracle_tracks(hands: dict[int, list], cameras: list[str]) -> pd.DataFrame:
+    rows = [dict(frame=f, camera=c, detection=d, hand_id=d, person=d, side="Right")
+            for f, hs in hands.items() for c in cameras for d in range(len(hs))]
+    return conform(pd.DataFrame(rows), "tracks")
+
+
+def ground_truth_table(hands: dict[int, list]) -> pd.DataFrame:
+    rows = [pd.DataFrame({"frame": f, "person": h, "side": "Right", "landmark": np.arange(21),
+                          "X": p[:, 0], "Y": p[:, 1], "Z": p[:, 2]})
+            for f, hs in hands.items() for h, p in enumerate(hs)]
+    return conform(pd.concat(rows), "ground_truth")
+
+
+def test_exact_observations_reconstruct_to_ground_truth(rig):
+    hands = scene()
+    landmarks = {cam.name: landmarks_from_hands(hands, cam) for cam in rig}
+    hands3d, errors = reconstruct(landmarks, oracle_tracks(hands, ["FC1", "FC2"]), rig,
+                                  TriangulationParams(), FilterParams())
+    check_schema(hands3d, "hands3d")
+    check_schema(errors, "reprojection_errors")
+    assert len(hands3d) == 5 * 2 * 21
+    truth = np.concatenate([np.stack(hs) for hs in hands.values()]).reshape(-1, 3)
+    assert np.abs(hands3d[["X", "Y", "Z"]].to_numpy() - truth).max() < 1e-3  # mm
+    assert (hands3d["n_views"] == 2).all()
+    assert hands3d["reprojection_error_px"].max() < 1e-4
+    assert set(hands3d["method"]) == {"stereo"}
+    assert set(errors["stage"]) == {"unfiltered", "filtered"}
+    assert len(errors) == 2 * 2 * len(hands3d)  # every point, both views, both stages
+
+    metrics = evaluate(hands3d, ground_truth_table(hands), rig)
+    assert metrics["mpjpe_mm"] < 1e-3
+    assert metrics["recall"] == 1.0 and metrics["ghost_rate"] == 0.0
+    assert metrics["id_switches"] == 0 and metrics["ids_per_gt_hand"] == 1.0
+    assert metrics["person_accuracy"] == 1.0 and metrics["side_accuracy"] == 1.0
+
+
+def test_ghost_pairing_is_filtered_and_counted(rig):
+    """Pairing hand 0 in FC1 with hand 1 in FC2 gives a ghost: high error, long bones, dropped by filters."""
+    hands = scene(3)
+    landmarks = {cam.name: landmarks_from_hands(hands, cam) for cam in rig}
+    tracks = oracle_tracks(hands, ["FC1", "FC2"])
+    swapped = tracks["camera"] == "FC2"
+    tracks.loc[swapped, "hand_id"] = 1 - tracks.loc[swapped, "hand_id"]
+    unfiltered, _ = reconstruct(landmarks, tracks, rig, TriangulationParams(),
+                                FilterParams(max_reprojection_error_px=None, max_bone_length=None,
+                                             max_hand_span=None))
+    metrics = evaluate(unfiltered, ground_truth_table(hands), rig)
+    assert metrics["ghost_rate"] == 1.0 and metrics["recall"] == 0.0
+    filtered, errors = reconstruct(landmarks, tracks, rig, TriangulationParams(), FilterParams())
+    assert filtered.empty
+    assert (errors["stage"] == "unfiltered").sum() > 0 and (errors["stage"] == "filtered").sum() == 0
+
+
+def test_low_confidence_view_and_one_view_hands_are_not_triangulated(rig):
+    hands = scene(2)
+    landmarks = {cam.name: landmarks_from_hands(hands, cam) for cam in rig}
+    fc2 = landmarks["FC2"]
+    fc2.loc[(fc2["frame"] == 0) & (fc2["detection"] == 1), "handedness_score"] = 0.3
+    landmarks["FC2"] = fc2[~((fc2["frame"] == 1) & (fc2["detection"] == 0))]
+    hands3d, _ = reconstruct(landmarks, oracle_tracks(hands, ["FC1", "FC2"]), rig, TriangulationParams(),
+                             FilterParams(min_confidence=0.5))
+    kept = set(map(tuple, hands3d[["frame", "hand_id"]].drop_duplicates().to_numpy()))
+    assert kept == {(0, 0), (1, 1)}
+
+
+def test_completeness_filter_drops_partial_hands_only_when_asked(rig):
+    hands = scene(1)
+    landmarks = {cam.name: landmarks_from_hands(hands, cam) for cam in rig}
+    fc1 = landmarks["FC1"]
+    landmarks["FC1"] = fc1[~((fc1["detection"] == 0) & (fc1["landmark"] == 8))]
+    tracks = oracle_tracks(hands, ["FC1", "FC2"])
+    strict, _ = reconstruct(landmarks, tracks, rig, TriangulationParams(), FilterParams(require_complete=True))
+    assert set(strict["hand_id"]) == {1}
+    lenient, _ = reconstruct(landmarks, tracks, rig, TriangulationParams(), FilterParams(require_complete=False))
+    assert (lenient["hand_id"] == 0).sum() == 20 and (lenient["hand_id"] == 1).sum() == 21
+
+
+def test_plausibility_rejects_stretched_hands():
+    good = hand_points(np.zeros(3))[None]
+    stretched = good.copy()
+    stretched[0, 8] += [0, 300, 0]
+    filtering = FilterParams()
+    assert plausible_hands(np.concatenate([good, stretched]), filtering).tolist() == [True, False]
+    partial = good.copy()
+    partial[0, 3:] = np.nan
+    assert plausible_hands(partial, filtering).tolist() == [True]
+
+
+def test_empty_tracks_give_empty_tables_with_schema(rig):
+    hands3d, errors = reconstruct({"FC1": conform(pd.DataFrame(columns=SCHEMAS["landmarks"]), "landmarks")},
+                                  conform(pd.DataFrame(columns=SCHEMAS["tracks"]), "tracks"), rig,
+                                  TriangulationParams(), FilterParams())
+    check_schema(hands3d, "hands3d")
+    check_schema(errors, "reprojection_errors")
+    assert hands3d.empty and errors.empty
+
+
+def test_identity_metrics_count_switches_and_permuted_persons(rig):
+    hands = scene(6)
+    truth = ground_truth_table(hands)
+    rec = truth.rename(columns={"person": "hand_id"}).assign(n_views=2, reprojection_error_px=0.0,
+                                                             method="stereo")
+    rec["person"] = 1 - rec["hand_id"]  # labels permuted: still 100 % person accuracy
+    # hand_id 0 follows GT hand 0 for frames 0-2 and GT hand 1 for frames 3-5 (and vice versa): 2 switches
+    late = rec["frame"] >= 3
+    rec.loc[late, "hand_id"] = 1 - rec.loc[late, "hand_id"]
+    rec.loc[late & (rec["landmark"] >= 0), "side"] = "Left"  # wrong side on half the frames
+    metrics = evaluate(conform(rec, "hands3d"), truth, rig)
+    assert metrics["id_switches"] == 2
+    assert metrics["ids_per_gt_hand"] == 2.0
+    assert metrics["person_accuracy"] == 1.0  # person followed the true hand, under swapped labels
+    assert metrics["side_accuracy"] == pytest.approx(0.5)
+    assert metrics["mpjpe_mm"] < 1e-9 and metrics["ghost_rate"] == 0.0
