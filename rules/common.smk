@@ -29,8 +29,7 @@ wildcard_constraints:
 
 # Library code behind each stage; a change reruns that stage (see hands3d.provenance).
 CODE = {
-    "demo": source_hash(["hands3d.synthetic.session", "hands3d.synthetic.scene", "hands3d.synthetic.render",
-                         "hands3d.synthetic.hand_model", "hands3d.camera", "hands3d.calibration"]),
+    "demo": source_hash(["hands3d.synthetic", "hands3d.camera", "hands3d.calibration", "hands3d.tables"]),
     "landmarks": source_hash(["hands3d.landmarks", "hands3d.video", "hands3d.tables"]),
     "association": source_hash(["hands3d.association", "hands3d.calibration", "hands3d.camera",
                                 "hands3d.projection", "hands3d.triangulation", "hands3d.tables"]),

@@ -14,12 +14,20 @@ from typing import Iterable
 
 
 def source_hash(modules: Iterable[str]) -> str:
-    """SHA-256 (first 16 hex digits) over the source of the named modules, e.g. "hands3d.triangulation"."""
+    """SHA-256 (first 16 hex digits) over the source of the named modules or packages.
+
+    A package (e.g. "hands3d.synthetic") counts with every .py file below it.
+    """
     digest = hashlib.sha256()
     for name in sorted(set(modules)):
         spec = importlib.util.find_spec(name)
-        if spec is None or spec.origin is None:
+        if spec is None or (spec.origin is None and not spec.submodule_search_locations):
             raise ModuleNotFoundError(f"cannot fingerprint {name}: module not found")
-        digest.update(name.encode())
-        digest.update(Path(spec.origin).read_bytes())
+        if spec.submodule_search_locations:
+            files = sorted(p for root in spec.submodule_search_locations for p in Path(root).rglob("*.py"))
+        else:
+            files = [Path(spec.origin)]
+        for path in files:
+            digest.update(f"{name}:{path.name}".encode())
+            digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
