@@ -1,0 +1,367 @@
+"""Hand association: hard cases with known answers built from synthetic detections.
+
+A rigid template hand (right hand; the left is its mirror image) with finger curl is moved along smooth
+trajectories, projected through a UDIVA-like rig with cv2.projectPoints, perturbed with pixel noise,
+dropped detections and wrong MediaPipe labels, and associated; the known hand of every detection is
+compared with the result.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+from hands3d.association import AssociationParams, associate
+from hands3d.baselines import associate_detection_order, associate_oracle
+from hands3d.camera import Camera
+from hands3d.handedness import chirality
+
+WIDTH, HEIGHT = 1280, 720
+
+
+def _rig() -> list[Camera]:
+    r2 = np.array([[0.06783436, 0.16412933, -0.98410369], [-0.1399054, 0.97819436, 0.15350007],
+                   [0.98783854, 0.12726884, 0.08931777]])
+    u, _, vt = np.linalg.svd(r2)
+    cam1 = Camera("FC1", np.array([[1717.75, 0, 622.75], [0, 1537.85, 394.49], [0, 0, 1]]),
+                  np.array([-0.3789, 0.2004, 0, 0, 0]), np.eye(3), np.zeros(3), (WIDTH, HEIGHT))
+    cam2 = Camera("FC2", np.array([[1699.26, 0, 653.08], [0, 1521.33, 388.14], [0, 0, 1]]),
+                  np.array([-0.3815, 0.2191, 0, 0, 0]), u @ vt, np.array([1335.7205, -177.9507, 1135.2378]),
+                  (WIDTH, HEIGHT))
+    return [cam1, cam2]
+
+
+CAMERAS = _rig()
+
+# ---------------------------------------------------------------------------------------- synthetic hands
+# Right hand in its own frame (mm): fingers along +y, back of the hand towards +z, thumb towards -x.
+_MCP = {5: (-25.0, 85.0), 9: (-5.0, 88.0), 13: (15.0, 83.0), 17: (33.0, 75.0)}
+_PHALANGES = {5: (40.0, 24.0, 20.0), 9: (45.0, 28.0, 22.0), 13: (42.0, 26.0, 21.0), 17: (33.0, 19.0, 18.0)}
+_THUMB = np.array([[-20.0, 25.0, -8.0], [-38.0, 48.0, -14.0], [-50.0, 70.0, -18.0], [-58.0, 88.0, -20.0]])
+
+
+def hand_template(side: str, curl: float) -> np.ndarray:
+    """(21, 3) hand in its own frame; curl in radians per joint (flexion towards the palm, -z)."""
+    joints = np.zeros((21, 3))
+    joints[1:5] = _THUMB
+    joints[1:5, 2] -= 20.0 * curl  # opposition: the thumb moves palmar as the hand closes
+    for mcp, (x, y) in _MCP.items():
+        joints[mcp] = (x, y, 0.0)
+        angle, pos = 0.0, np.array([x, y, 0.0])
+        for k, length in enumerate(_PHALANGES[mcp]):
+            angle += curl * (0.8, 1.0, 0.7)[k]
+            pos = pos + length * np.array([0.0, np.cos(angle), -np.sin(angle)])
+            joints[mcp + 1 + k] = pos
+    if side == "Left":
+        joints[:, 0] *= -1.0
+    return joints
+
+
+def _rotation(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    return cv2.Rodrigues(np.array([pitch, yaw, roll]))[0]
+
+
+def hand_pose(side: str, wrist: np.ndarray, pointing: np.ndarray, curl: float, roll: float = 0.0) -> np.ndarray:
+    """(21, 3) world joints: wrist at `wrist`, fingers towards `pointing` (world direction), palm down."""
+    f = pointing / np.linalg.norm(pointing)
+    down = np.array([0.0, 1.0, 0.0])  # camera-1 y points down: "palm down" = palmar side towards +y
+    dorsal = -down - np.dot(-down, f) * f
+    dorsal /= np.linalg.norm(dorsal)
+    x = np.cross(f, dorsal)  # local x completes (x, y=f, z=dorsal) as a right-handed frame
+    basis = np.stack([x, f, dorsal], axis=1)
+    if roll:
+        basis = basis @ cv2.Rodrigues(np.array([0.0, roll, 0.0]))[0]
+    return hand_template(side, curl) @ basis.T + wrist
+
+
+def project_cv2(points: np.ndarray, camera: Camera) -> np.ndarray:
+    rvec = cv2.Rodrigues(camera.R)[0]
+    uv, _ = cv2.projectPoints(points.reshape(-1, 1, 3).astype(np.float64), rvec, camera.T, camera.K, camera.dist)
+    return uv.reshape(points.shape[:-1] + (2,))
+
+
+def render_detections(hands: dict[str, np.ndarray], *, seed: int = 0, noise_px: float = 3.0,
+                      drop: dict[tuple[str, int], np.ndarray] | None = None, drop_rate: float = 0.0,
+                      labels: str = "true", shuffle: bool = True) -> tuple[dict[str, pd.DataFrame], pd.DataFrame]:
+    """Synthetic MediaPipe output of known hands.
+
+    hands: key "person/side" -> (F, 21, 3) world joints (NaN frames = absent).
+    drop: (key, camera index) -> (F,) bool, True where that camera misses that hand.
+    labels: "true" (MediaPipe label = true side), "swapped" (always wrong) or "random".
+    Returns (landmarks per camera, truth table: frame, camera, detection, key).
+    """
+    rng = np.random.default_rng(seed)
+    keys = list(hands)
+    n_frames = next(iter(hands.values())).shape[0]
+    tables, truth = {}, []
+    for c, camera in enumerate(CAMERAS):
+        rows = []
+        for f in range(n_frames):
+            order = rng.permutation(len(keys)) if shuffle else np.arange(len(keys))
+            det = 0
+            for k in order:
+                key = keys[k]
+                joints = hands[key][f]
+                if not np.isfinite(joints).all():
+                    continue
+                if drop and (key, c) in drop and drop[(key, c)][f]:
+                    continue
+                if drop_rate and rng.random() < drop_rate:
+                    continue
+                uv = project_cv2(joints, camera) + rng.normal(0.0, noise_px, (21, 2))
+                inside = (uv[:, 0] >= 0) & (uv[:, 0] < WIDTH) & (uv[:, 1] >= 0) & (uv[:, 1] < HEIGHT)
+                if inside.mean() < 0.8 or camera.to_camera(joints)[:, 2].min() <= 0:
+                    continue
+                side = key.split("/")[1]
+                if labels == "swapped":
+                    side = "Left" if side == "Right" else "Right"
+                elif labels == "random":
+                    side = rng.choice(["Left", "Right"])
+                score = float(rng.uniform(0.55, 0.99))
+                for lm in range(21):
+                    rows.append((f, det, lm, uv[lm, 0], uv[lm, 1], 0.0, 0.0, 0.0, 0.0, side, score))
+                truth.append((f, camera.name, det, key))
+                det += 1
+        tables[camera.name] = pd.DataFrame(rows, columns=["frame", "detection", "landmark", "x", "y", "z", "wx",
+                                                           "wy", "wz", "handedness", "handedness_score"]).astype(
+            {"frame": "int32", "detection": "int8", "landmark": "int8"})
+    return tables, pd.DataFrame(truth, columns=["frame", "camera", "detection", "key"])
+
+
+def smooth(n: int, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """(n, 3) smooth path from start to end (cosine ease)."""
+    s = 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, n))
+    return start + s[:, None] * (end - start)
+
+
+def wobble(n: int, seed: int, amplitude: float = 25.0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    t = np.arange(n)[:, None]
+    phase = rng.uniform(0, 2 * np.pi, (1, 3))
+    period = rng.uniform(40, 90, (1, 3))
+    return amplitude * np.sin(2 * np.pi * t / period + phase)
+
+
+def scene(n: int = 60, seed: int = 0, paths: dict[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    """Two persons facing each other along camera-1 x, each with a left and a right hand above the table.
+
+    Person 0 sits at -x (hands point +x), person 1 at +x (hands point -x).
+    Default wrist positions may be overridden by `paths` (key -> (n, 3) wrist path).
+    """
+    base = {"0/Left": (-280.0, 50.0, 1150.0), "0/Right": (-280.0, 50.0, 1450.0),
+            "1/Right": (280.0, 50.0, 1150.0), "1/Left": (280.0, 50.0, 1450.0)}
+    hands = {}
+    for k, (key, wrist) in enumerate(base.items()):
+        person, side = key.split("/")
+        pointing = np.array([1.0, 0.0, 0.0]) if person == "0" else np.array([-1.0, 0.0, 0.0])
+        path = paths[key] if paths and key in paths else np.array(wrist) + wobble(n, seed * 10 + k)
+        curl = 0.35 + 0.3 * np.sin(np.arange(n) / (7.0 + k))
+        hands[key] = np.array([hand_pose(side, path[f], pointing, curl[f]) for f in range(n)])
+    return hands
+
+
+# ---------------------------------------------------------------------------------------------- scoring
+def score(tracks: pd.DataFrame, truth: pd.DataFrame) -> dict[str, float]:
+    """Compare a tracks table with the known hand of every detection."""
+    merged = truth.merge(tracks, on=["frame", "camera", "detection"], how="left")
+    assigned = merged.dropna(subset=["hand_id"])
+    # majority true hand per hand_id
+    owner = assigned.groupby("hand_id")["key"].agg(lambda s: s.value_counts().index[0])
+    wrong = (assigned["key"] != assigned["hand_id"].map(owner)).sum()
+    ids_per_hand = assigned.groupby("key")["hand_id"].nunique()
+    person_true = assigned["key"].str[0].astype(int)
+    same_person = float((assigned["person"].astype(int) == person_true).mean())
+    side_ok = float((assigned["side"] == assigned["key"].str.split("/").str[1]).mean())
+    return {"coverage": len(assigned) / len(truth), "wrong": int(wrong), "ids_per_hand": ids_per_hand.to_dict(),
+            "person": max(same_person, 1 - same_person), "person_raw": same_person, "side": side_ok,
+            "n_ids": int(tracks["hand_id"].nunique())}
+
+
+def _pairs_consistent(tracks: pd.DataFrame, truth: pd.DataFrame) -> bool:
+    """No hand_id has detections of two different true hands in the same frame."""
+    merged = truth.merge(tracks, on=["frame", "camera", "detection"])
+    return bool((merged.groupby(["frame", "hand_id"])["key"].nunique() <= 1).all())
+
+
+PARAMS = AssociationParams()
+
+
+# ------------------------------------------------------------------------------------------------ tests
+def test_chirality_sign_of_template_hands():
+    for curl in (0.0, 0.3, 0.9):
+        for pointing in (np.array([1.0, 0, 0]), np.array([-1.0, 0, 0.3]), np.array([0.2, 0, 1.0])):
+            right = hand_pose("Right", np.array([0.0, 50, 1300]), pointing, curl)
+            left = hand_pose("Left", np.array([0.0, 50, 1300]), pointing, curl)
+            assert chirality(right) > 0
+            assert chirality(left) < 0
+
+
+def test_params_from_dict_rejects_unknown_keys():
+    assert AssociationParams.from_dict({}) == AssociationParams()
+    assert AssociationParams.from_dict({"max_gap_frames": 7}).max_gap_frames == 7
+    with pytest.raises(ValueError, match="bogus_gate"):
+        AssociationParams.from_dict({"bogus_gate": 1.0, "max_gap_frames": 3})
+
+
+def test_empty_input_gives_empty_typed_table():
+    empty = pd.DataFrame({c: pd.Series(dtype=d) for c, d in {
+        "frame": "int32", "detection": "int8", "landmark": "int8", "x": "float64", "y": "float64", "z": "float64",
+        "wx": "float64", "wy": "float64", "wz": "float64", "handedness": "object",
+        "handedness_score": "float64"}.items()})
+    out = associate({"FC1": empty, "FC2": empty}, CAMERAS, PARAMS)
+    assert list(out.columns) == ["frame", "camera", "detection", "hand_id", "person", "side"]
+    assert len(out) == 0
+    assert [str(t) for t in out.dtypes] == ["int32", "object", "int8", "int32", "int8", "object"]
+
+
+def test_four_hands_ids_person_side_and_dtypes():
+    hands = scene(60, seed=1)
+    landmarks, truth = render_detections(hands, seed=1, labels="random")
+    tracks = associate(landmarks, CAMERAS, PARAMS)
+    assert [str(t) for t in tracks.dtypes] == ["int32", "object", "int8", "int32", "int8", "object"]
+    assert tracks.equals(tracks.sort_values(["frame", "camera", "detection"]).reset_index(drop=True))
+    s = score(tracks, truth)
+    assert s["coverage"] > 0.97
+    assert s["wrong"] == 0
+    assert all(v == 1 for v in s["ids_per_hand"].values())
+    assert s["n_ids"] == 4
+    assert sorted(tracks["hand_id"].unique()) == [0, 1, 2, 3]
+    assert s["person"] == 1.0 and s["side"] == 1.0
+    # person 0 is the person whose hands are nearer camera 1 (here person "0": z of its hands is the same,
+    # so check the documented rule directly)
+    merged = truth.merge(tracks, on=["frame", "camera", "detection"])
+    near = {key: np.linalg.norm(np.median(hands[key][:, 0], axis=0)) for key in hands}
+    per_person = {p: np.median([near[k] for k in hands if k[0] == p]) for p in "01"}
+    nearer = min(per_person, key=per_person.get)
+    assert (merged[merged["key"].str[0] == nearer]["person"] == 0).all()
+
+
+def test_two_hands_crossing_keep_their_ids():
+    n = 60
+    # person 0's right hand and person 1's right hand swap places along z, crossing at frame 30
+    a = smooth(n, np.array([-120.0, 40.0, 1150.0]), np.array([-120.0, 60.0, 1450.0]))
+    b = smooth(n, np.array([120.0, 60.0, 1450.0]), np.array([120.0, 40.0, 1150.0]))
+    hands = scene(n, seed=2, paths={"0/Right": a, "1/Right": b})
+    landmarks, truth = render_detections(hands, seed=2)
+    tracks = associate(landmarks, CAMERAS, PARAMS)
+    s = score(tracks, truth)
+    assert s["wrong"] == 0
+    assert s["ids_per_hand"]["0/Right"] == 1 and s["ids_per_hand"]["1/Right"] == 1
+    assert s["person"] == 1.0 and s["side"] == 1.0
+
+
+def test_handover_two_hands_meet_and_part():
+    n = 70
+    # person 0's right hand reaches across to person 1's left hand, they meet (10 cm apart) and part
+    meet = np.array([60.0, 50.0, 1300.0])
+    a = np.concatenate([smooth(35, np.array([-280.0, 50, 1450]), meet - (50, 0, 0)),
+                        smooth(35, meet - (50, 0, 0), np.array([-280.0, 50, 1450]))])
+    b = np.concatenate([smooth(35, np.array([280.0, 50, 1450]), meet + (50, 0, 0)),
+                        smooth(35, meet + (50, 0, 0), np.array([280.0, 50, 1450]))])
+    hands = scene(n, seed=3, paths={"0/Right": a, "1/Left": b})
+    landmarks, truth = render_detections(hands, seed=3, drop_rate=0.1)
+    tracks = associate(landmarks, CAMERAS, PARAMS)
+    s = score(tracks, truth)
+    assert s["wrong"] == 0
+    assert s["ids_per_hand"]["0/Right"] == 1 and s["ids_per_hand"]["1/Left"] == 1
+    assert s["person"] == 1.0 and s["side"] == 1.0
+
+
+def test_hand_in_one_view_only_keeps_id_and_rows():
+    n = 70
+    hands = scene(n, seed=4)
+    hidden = np.zeros(n, dtype=bool)
+    hidden[25:45] = True  # camera 2 misses person 1's right hand for 20 frames
+    landmarks, truth = render_detections(hands, seed=4, drop={("1/Right", 1): hidden})
+    tracks = associate(landmarks, CAMERAS, PARAMS)
+    s = score(tracks, truth)
+    assert s["wrong"] == 0
+    assert s["ids_per_hand"]["1/Right"] == 1
+    mono = truth[(truth["key"] == "1/Right") & truth["frame"].between(25, 44)]
+    kept = mono.merge(tracks, on=["frame", "camera", "detection"])
+    assert len(kept) == len(mono) == 20  # the one-view detections are in the table, same hand_id
+    assert kept["hand_id"].nunique() == 1
+    assert _pairs_consistent(tracks, truth)
+
+
+def test_lone_detection_is_not_paired_with_another_hand():
+    n = 40
+    hands = scene(n, seed=5)
+    # from frame 20 on, camera 1 sees only 0/Left and camera 2 sees only 1/Right (of these two hands)
+    late = np.arange(n) >= 20
+    drop = {("0/Left", 1): late, ("1/Right", 0): late}
+    landmarks, truth = render_detections(hands, seed=5, drop=drop)
+    tracks = associate(landmarks, CAMERAS, PARAMS)
+    assert _pairs_consistent(tracks, truth)
+    s = score(tracks, truth)
+    assert s["wrong"] == 0
+
+
+def test_lone_detections_at_session_start_are_not_paired():
+    n = 30
+    hands = {k: v for k, v in scene(n, seed=6).items() if k in ("0/Left", "1/Right")}
+    drop = {("0/Left", 1): np.ones(n, bool), ("1/Right", 0): np.ones(n, bool)}
+    landmarks, truth = render_detections(hands, seed=6, drop=drop)
+    tracks = associate(landmarks, CAMERAS, PARAMS)
+    assert len(tracks) == 0
+
+
+def test_same_side_hands_of_both_persons_close_together():
+    n = 60
+    # both right hands come within ~9 cm of each other in the middle of the table and stay a while
+    a = np.concatenate([smooth(25, np.array([-280.0, 50, 1450]), np.array([-45.0, 50, 1310])),
+                        np.repeat([[-45.0, 50, 1310]], 10, axis=0),
+                        smooth(25, np.array([-45.0, 50, 1310]), np.array([-280.0, 50, 1450]))])
+    b = np.concatenate([smooth(25, np.array([280.0, 50, 1150]), np.array([45.0, 50, 1290])),
+                        np.repeat([[45.0, 50, 1290]], 10, axis=0),
+                        smooth(25, np.array([45.0, 50, 1290]), np.array([280.0, 50, 1150]))])
+    hands = scene(n, seed=7, paths={"0/Right": a, "1/Right": b})
+    landmarks, truth = render_detections(hands, seed=7)
+    tracks = associate(landmarks, CAMERAS, PARAMS)
+    s = score(tracks, truth)
+    assert s["wrong"] == 0
+    assert s["ids_per_hand"]["0/Right"] == 1 and s["ids_per_hand"]["1/Right"] == 1
+    assert s["person"] == 1.0 and s["side"] == 1.0
+
+
+def test_swapped_handedness_labels_still_give_true_side():
+    hands = scene(50, seed=8)
+    landmarks, truth = render_detections(hands, seed=8, labels="swapped")
+    tracks = associate(landmarks, CAMERAS, PARAMS)
+    s = score(tracks, truth)
+    assert s["wrong"] == 0
+    assert s["side"] == 1.0
+
+
+def test_short_gap_in_both_views_keeps_id():
+    n = 60
+    hands = scene(n, seed=9)
+    gap = np.zeros(n, dtype=bool)
+    gap[20:28] = True
+    landmarks, truth = render_detections(hands, seed=9, drop={("0/Right", 0): gap, ("0/Right", 1): gap})
+    tracks = associate(landmarks, CAMERAS, PARAMS)
+    s = score(tracks, truth)
+    assert s["wrong"] == 0
+    assert s["ids_per_hand"]["0/Right"] == 1
+
+
+def test_detection_order_baseline_and_oracle():
+    hands = scene(30, seed=10)
+    landmarks, truth = render_detections(hands, seed=10)
+    naive = associate_detection_order(landmarks, CAMERAS)
+    assert [str(t) for t in naive.dtypes] == ["int32", "object", "int8", "int32", "int8", "object"]
+    assert (naive.groupby(["frame", "hand_id"]).size() == 2).all()
+    gt_rows = []
+    for key, joints in hands.items():
+        person, side = key.split("/")
+        for f in range(joints.shape[0]):
+            for lm in range(21):
+                gt_rows.append((f, int(person), side, lm, *joints[f, lm]))
+    gt = pd.DataFrame(gt_rows, columns=["frame", "person", "side", "landmark", "X", "Y", "Z"])
+    oracle = associate_oracle(landmarks, CAMERAS, gt)
+    merged = truth.merge(oracle, on=["frame", "camera", "detection"])
+    assert len(merged) == len(truth)
+    expected = merged["key"].str[0].astype(int) * 2 + (merged["key"].str.split("/").str[1] == "Right")
+    assert (merged["hand_id"] == expected).all()

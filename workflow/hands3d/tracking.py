@@ -1,0 +1,169 @@
+"""Hand tracks in 3D over time: constant-velocity (alpha-beta) motion model, stereo and one-view updates,
+offline stitching of tracklets across long gaps and backward extension with one-view detections.
+
+The per-frame association that feeds these tracks is in :mod:`hands3d.association`; this module holds
+the state of one track and the offline passes that work on whole tracks.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from hands3d.camera import Camera
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Track", "assign", "stitch_tracks"]
+
+_BIG = 1e9
+
+
+def assign(cost: np.ndarray, gate: np.ndarray | float) -> list[tuple[int, int]]:
+    """Globally optimal one-to-one assignment (Hungarian), keeping pairs with cost <= gate.
+
+    cost: (R, C), NaN or inf = impossible; gate: scalar or broadcastable to (R, C).
+    Returns (row, column) pairs.
+    """
+    cost = np.asarray(cost, dtype=np.float64)
+    if cost.size == 0:
+        return []
+    allowed = np.isfinite(cost) & (cost <= gate)
+    if not allowed.any():
+        return []
+    finite = np.where(allowed, cost, _BIG)
+    rows, cols = linear_sum_assignment(finite)
+    return [(int(r), int(c)) for r, c in zip(rows, cols) if allowed[r, c]]
+
+
+def _centroid(joints: np.ndarray) -> np.ndarray:
+    """(21, 3) -> (3,) mean of the finite joints (NaN if none)."""
+    ok = np.isfinite(joints).all(axis=-1)
+    if not ok.any():
+        return np.full(3, np.nan)
+    return joints[ok].mean(axis=0)
+
+
+@dataclass
+class Track:
+    """One hand track.
+
+    joints: (21, 3) filtered 3D joints (mm) at ``last_frame``; velocity: (3,) mm/frame of the centroid.
+    observations: (frame, view index, detection row) of every detection assigned to the track.
+    stereo_frames / stereo_joints: the frames where two or more views were triangulated and their (21, 3) joints.
+    """
+
+    index: int
+    joints: np.ndarray
+    velocity: np.ndarray
+    first_frame: int
+    last_frame: int
+    observations: list[tuple[int, int, int]] = field(default_factory=list)
+    stereo_frames: list[int] = field(default_factory=list)
+    stereo_joints: list[np.ndarray] = field(default_factory=list)
+
+    @property
+    def n_stereo(self) -> int:
+        return len(self.stereo_frames)
+
+    def gap(self, frame: int) -> int:
+        return abs(frame - self.last_frame)
+
+    def predict(self, frame: int, velocity_decay: float) -> np.ndarray:
+        """(21, 3) joints predicted at `frame`: constant velocity whose persistence decays per missed frame."""
+        dt = frame - self.last_frame
+        n = abs(dt)
+        if n == 0:
+            return self.joints.copy()
+        steps = n if velocity_decay >= 1.0 else (1.0 - velocity_decay**n) / (1.0 - velocity_decay)
+        return self.joints + np.sign(dt) * steps * self.velocity
+
+    def _filter(self, frame: int, measured: np.ndarray, alpha: float, beta: float, decay: float) -> np.ndarray:
+        """Alpha-beta update of the centroid; returns the predicted joints used."""
+        predicted = self.predict(frame, decay)
+        c_pred = _centroid(predicted)
+        residual = np.nan_to_num(measured - c_pred)
+        dt = max(1, abs(frame - self.last_frame))
+        direction = 1.0 if frame >= self.last_frame else -1.0
+        self.velocity = self.velocity * (decay ** (dt - 1)) + direction * (beta / dt) * residual
+        self._c_new = c_pred + alpha * residual
+        return predicted
+
+    def update_stereo(self, frame: int, joints: np.ndarray, alpha: float, beta: float, decay: float) -> None:
+        """Update with triangulated joints (21, 3), NaN where a landmark was not triangulated."""
+        c_meas = _centroid(joints)
+        predicted = self._filter(frame, c_meas, alpha, beta, decay)
+        shape = np.where(np.isfinite(joints), joints - c_meas, predicted - _centroid(predicted))
+        self.joints = shape + self._c_new
+        self.last_frame = frame
+        self.first_frame = min(self.first_frame, frame)
+        self.stereo_frames.append(frame)
+        self.stereo_joints.append(joints)
+
+    def update_mono(self, frame: int, camera: Camera, normalized: np.ndarray, alpha: float, beta: float,
+                    decay: float) -> None:
+        """Update with one view: normalized (21, 2) ideal image coordinates of the detection.
+
+        The depth along the camera's viewing ray is not observed: the hand moves in the plane at its
+        predicted depth so that its centroid projects onto the detection's centroid.
+        """
+        predicted = self.predict(frame, decay)
+        pc = camera.to_camera(predicted)  # (21, 3)
+        ok = np.isfinite(normalized).all(axis=-1) & np.isfinite(pc).all(axis=-1) & (pc[:, 2] > 0)
+        if ok.any():
+            depth = float(np.mean(pc[ok, 2]))
+            shift_norm = np.mean(normalized[ok] - pc[ok, :2] / pc[ok, 2:3], axis=0)
+            shift = camera.R.T @ np.array([shift_norm[0] * depth, shift_norm[1] * depth, 0.0])
+            c_meas = _centroid(predicted) + shift
+            predicted = self._filter(frame, c_meas, alpha, beta, decay)
+            self.joints = predicted - _centroid(predicted) + self._c_new
+        else:
+            self.joints = predicted
+        self.last_frame = frame
+        self.first_frame = min(self.first_frame, frame)
+
+    def frames(self) -> np.ndarray:
+        return np.array(sorted({f for f, _, _ in self.observations}), dtype=np.int64)
+
+
+def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_frames: int, gate_mm: float,
+                  speed_mm: float, min_side_evidence: float) -> list[list[int]]:
+    """Join tracklets of the same hand separated by a gap, globally (Hungarian on ends x starts).
+
+    tracks: confirmed tracks; sides: (T,) side score per track (> 0 Right). A tracklet's end may join a
+    later tracklet's start when the gap is at most `max_gap_frames` frames, the centroid moved at most
+    ``gate_mm + speed_mm * gap`` and the two are not confidently of opposite sides.
+    Returns groups of indices into `tracks`, each group one hand, in time order.
+    """
+    n = len(tracks)
+    if n == 0:
+        return []
+    ends = np.array([t.last_frame for t in tracks])
+    starts = np.array([t.first_frame for t in tracks])
+    end_c = np.array([_centroid(t.stereo_joints[-1]) for t in tracks])
+    start_c = np.array([_centroid(t.stereo_joints[0]) for t in tracks])
+    side = np.asarray(sides, dtype=np.float64)
+    gap = starts[None, :] - ends[:, None]  # (end of a, start of b)
+    dist = np.linalg.norm(end_c[:, None, :] - start_c[None, :, :], axis=-1)
+    opposite = (np.abs(side[:, None]) >= min_side_evidence) & (np.abs(side[None, :]) >= min_side_evidence) & (
+        np.sign(side[:, None]) != np.sign(side[None, :]))
+    ok = (gap > 0) & (gap <= max_gap_frames) & ~opposite & np.isfinite(dist)
+    cost = np.where(ok, dist, np.inf)
+    links = assign(cost, gate_mm + speed_mm * np.maximum(gap, 0))
+    nxt = {a: b for a, b in links}
+    has_prev = {b for _, b in links}
+    groups = []
+    for a in sorted(range(n), key=lambda k: (starts[k], k)):
+        if a in has_prev:
+            continue
+        chain = [a]
+        while chain[-1] in nxt:
+            chain.append(nxt[chain[-1]])
+        groups.append(chain)
+    if links:
+        log.info("stitched %d tracklet gap(s): %d tracklets -> %d hands", len(links), n, len(groups))
+    return groups
