@@ -44,6 +44,7 @@ __all__ = [
 
 DIST_LENGTHS = (4, 5, 8, 12, 14)
 ROTATION_TOLERANCE = 1e-6
+MIN_BASELINE = 1e-6  # world units; the relative test (1e-6 of the scene scale) needs a scale to be meaningful
 
 K_KEYS = ("K", "camera_matrix", "cameraMatrix", "intrinsic_matrix")
 D_KEYS = ("D", "dist_coeffs", "distCoeffs", "distortion_coefficients", "dist")
@@ -489,7 +490,8 @@ def validate_rig(
     min_fraction_in_front: float = 0.9,
     source: str | None = None,
 ) -> None:
-    """Check a rig: every pair of cameras has a non-zero baseline (> 1e-6 of the scene scale) and, when
+    """Check a rig: every pair of cameras has a non-zero baseline (> 1e-6 of the scene scale, the scale being the
+    largest distance among camera centres, the world origin and the points; and > MIN_BASELINE) and, when
     ``points`` (N, 3) world (e.g. triangulated hands) are given, at least ``min_fraction_in_front`` of the
     finite points lie in front of every camera. Raise CalibrationError naming the cameras (and ``source``,
     e.g. the session or calibration files)."""
@@ -511,7 +513,7 @@ def validate_rig(
     for i, a in enumerate(cameras):
         for b in cameras[i + 1:]:
             baseline = float(np.linalg.norm(a.center - b.center))
-            if baseline <= 1e-6 * scale:
+            if baseline <= max(1e-6 * scale, MIN_BASELINE):
                 raise CalibrationError(
                     f"{prefix}cameras {a.name!r} and {b.name!r} have zero baseline ({baseline:.3g} units between "
                     f"their centres, scene scale {scale:.3g}): they cannot triangulate"
