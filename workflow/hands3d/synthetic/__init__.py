@@ -1,0 +1,9 @@
+"""Synthetic demo sessions: two persons at a table, four moving hands, two calibrated cameras.
+
+``synthesize_session`` is the entry point; ``hand_model`` holds the kinematic hand, ``scene`` the
+layout, motion and cameras, ``render`` the lens-exact ray-cast renderer.
+"""
+
+from hands3d.synthetic.session import synthesize_session
+
+__all__ = ["synthesize_session"]

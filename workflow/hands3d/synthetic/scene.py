@@ -1,0 +1,442 @@
+"""The demo scene: a table, two seated persons, their four hands' motion, the room and the cameras.
+
+Scene frame ("table frame", mm): origin on the table top at its centre, +Z up, persons along X
+(person 0 sits at -X facing +X, person 1 at +X facing -X), +Y completes a right-handed frame.
+The world frame of every output is the frame of the first camera; ``SceneRig.scene_to_world``
+maps scene points there.
+
+Hands: person 0 has its Right hand at -Y and its Left at +Y; person 1 (facing the other way) its
+Right at +Y and its Left at -Y. So person 0 Right faces person 1 Left across the table, and the
+two persons' same-side hands sit diagonally opposite.
+
+Events over a session (timing as fractions of the session, so they scale with n_frames):
+- reach  (0.06-0.36): person 0's Right hand reaches across to the partner's side, palm up, and meets
+  person 1's Left hand (a handover), then goes back.
+- leave  (0.38-0.62): person 1's Right hand moves far aside and up, out of the view of the second
+  camera while the first camera still sees it, then returns.
+- meet   (0.62-0.84): the two Left hands meet near the table centre; seen from the second camera one
+  occludes the other.
+- cross  (0.84-0.99): person 0 crosses its hands (Left over Right), so their image tracks cross.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hands3d.camera import Camera
+from hands3d.synthetic.hand_model import HandPose, HandShape, rotation_about
+
+HAND_KEYS: tuple[tuple[int, str], ...] = ((0, "Left"), (0, "Right"), (1, "Left"), (1, "Right"))
+
+IMAGE_SIZE = (1280, 720)
+#: scene point the cameras look at (mm): above the table centre, at hand height
+LOOK_AT = np.array([0.0, 0.0, 150.0])
+CAMERA_DISTANCE_MM = 1300.0
+CAMERA_ELEVATION_DEG = 30.0
+#: azimuth of each camera position around LOOK_AT (deg, from +X towards +Y)
+CAMERA_AZIMUTHS_DEG = (-135.0, -45.0, -90.0)
+#: realistic, slightly different lenses (fx, fy, cx, cy, k1, k2, p1, p2, k3)
+LENSES = (
+    (1712.4, 1701.8, 643.1, 356.2, -0.382, 0.201, 0.0007, -0.0004, 0.0),
+    (1694.0, 1688.5, 636.7, 363.4, -0.371, 0.188, -0.0005, 0.0006, 0.0),
+    (1703.0, 1697.0, 639.5, 361.0, -0.378, 0.195, 0.0003, 0.0002, 0.0),
+)
+
+PERSON_X_MM = 640.0          # torso centre distance from the table centre
+HAND_ANCHOR_X_MM = 255.0     # resting wrist distance from the table centre along X
+HAND_ANCHOR_Y_MM = 175.0     # resting wrist offset across the table (half the hand spacing)
+HAND_ANCHOR_Z_MM = 150.0     # resting wrist height above the table
+
+#: event windows as fractions of the session
+EVENTS: dict[str, tuple[float, float]] = {
+    "reach": (0.06, 0.36),
+    "leave": (0.38, 0.62),
+    "meet": (0.62, 0.84),
+    "cross": (0.84, 0.99),
+}
+
+
+def look_at(position: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV camera (x right, y down, z forward) at ``position`` looking at ``target``: (R, T)."""
+    z = target - position
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, up)
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])
+    return R, -R @ position
+
+
+@dataclass(frozen=True)
+class SceneRig:
+    """Cameras of the scene.
+
+    cameras: in the world frame (= first camera's frame, mm).
+    scene_R, scene_T: scene -> world, ``x_world = scene_R @ x_scene + scene_T``.
+    scene_cameras: (R, T) scene -> camera for each camera.
+    """
+
+    cameras: tuple[Camera, ...]
+    scene_R: np.ndarray
+    scene_T: np.ndarray
+    scene_cameras: tuple[tuple[np.ndarray, np.ndarray], ...]
+
+    def scene_to_world(self, points: np.ndarray) -> np.ndarray:
+        """(..., 3) scene mm -> (..., 3) world (camera-1) mm."""
+        return np.asarray(points) @ self.scene_R.T + self.scene_T
+
+
+def make_rig(names: tuple[str, ...]) -> SceneRig:
+    """Cameras named ``names`` around the table (first = world frame), 1280x720, barrel lenses."""
+    if not 1 <= len(names) <= len(CAMERA_AZIMUTHS_DEG):
+        raise ValueError(f"the demo scene has 1 to {len(CAMERA_AZIMUTHS_DEG)} cameras, got {list(names)}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"camera names must be unique, got {list(names)}")
+    el = np.radians(CAMERA_ELEVATION_DEG)
+    poses = []
+    for az_deg in CAMERA_AZIMUTHS_DEG[: len(names)]:
+        az = np.radians(az_deg)
+        pos = LOOK_AT + CAMERA_DISTANCE_MM * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+        poses.append(look_at(pos, LOOK_AT))
+    R1, T1 = poses[0]
+    cameras = []
+    for name, (Rs, Ts), lens in zip(names, poses, LENSES):
+        fx, fy, cx, cy, *dist = lens
+        K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+        R = Rs @ R1.T            # world (cam1) -> camera
+        T = Ts - R @ T1
+        if name == names[0]:
+            R, T = np.eye(3), np.zeros(3)
+        cameras.append(Camera(name, K, np.array(dist), R, T, IMAGE_SIZE))
+    return SceneRig(tuple(cameras), R1, T1, tuple(poses))
+
+
+# ----------------------------------------------------------------------------------------------
+# appearance
+
+
+@dataclass(frozen=True)
+class Appearance:
+    """Colours (BGR, 0-1) of one session."""
+
+    skin: tuple[np.ndarray, np.ndarray]
+    cloth: tuple[np.ndarray, np.ndarray]
+    table: np.ndarray
+    walls: tuple[np.ndarray, np.ndarray]
+    floor: np.ndarray
+
+
+def make_appearance(rng: np.random.Generator) -> Appearance:
+    """Two different skin tones and shirts, a grey table and light walls, jittered by the seed."""
+    def bgr(rgb):
+        return np.asarray(rgb[::-1], dtype=np.float64) / 255.0
+
+    def jitter(c, amount):
+        return np.clip(c * (1.0 + rng.uniform(-amount, amount, 3)), 0, 1)
+
+    skins = [bgr((228, 182, 150)), bgr((196, 136, 100))]
+    order = rng.permutation(2)
+    skin = tuple(jitter(skins[i], 0.05) for i in order)
+    cloths = [bgr((48, 66, 118)), bgr((124, 52, 48)), bgr((52, 96, 70)), bgr((70, 70, 78))]
+    pick = rng.choice(len(cloths), size=2, replace=False)
+    cloth = tuple(jitter(cloths[i], 0.08) for i in pick)
+    table = jitter(bgr((150, 152, 150)), 0.06)
+    walls = (jitter(bgr((206, 200, 188)), 0.04), jitter(bgr((186, 190, 196)), 0.04))
+    floor = jitter(bgr((92, 84, 78)), 0.05)
+    return Appearance(skin, cloth, table, walls, floor)
+
+
+# ----------------------------------------------------------------------------------------------
+# motion
+
+
+def _smooth_window(t: np.ndarray, start: float, stop: float, ramp: float = 0.35) -> np.ndarray:
+    """Weight 0..1: smooth rise over the first ``ramp`` of [start, stop], hold, smooth fall."""
+    length = max(stop - start, 1e-9)
+    r = ramp * length
+    up = np.clip((t - start) / r, 0, 1)
+    down = np.clip((stop - t) / r, 0, 1)
+    w = np.minimum(up, down)
+    return w * w * (3 - 2 * w)
+
+
+def _sum_of_sines(rng: np.random.Generator, t_s: np.ndarray, amplitude: float, n: int = 3,
+                  f_lo: float = 0.08, f_hi: float = 0.45) -> np.ndarray:
+    """Smooth random signal (F,) with std about ``amplitude``/sqrt(2)."""
+    freqs = rng.uniform(f_lo, f_hi, n)
+    phases = rng.uniform(0, 2 * np.pi, n)
+    amps = rng.uniform(0.5, 1.0, n)
+    amps = amps / np.sqrt(np.sum(amps ** 2)) * amplitude
+    return np.sum(amps[:, None] * np.sin(2 * np.pi * freqs[:, None] * t_s[None, :] + phases[:, None]), axis=0)
+
+
+#: finger articulations (deg): flexion (5, 3) thumb first, abduction (5,), opposition
+_GESTURES: dict[str, tuple[np.ndarray, np.ndarray, float]] = {
+    "open": (np.array([[0, 5, 5], [4, 4, 2], [3, 3, 2], [4, 4, 2], [5, 4, 2]], float),
+             np.array([8, 8, 0, -6, -13], float), 0.0),
+    "relaxed": (np.array([[5, 15, 15], [18, 25, 12], [22, 30, 15], [25, 32, 16], [28, 34, 18]], float),
+                np.array([0, 5, 0, -4, -9], float), 0.25),
+    "grasp": (np.array([[10, 25, 25], [40, 50, 25], [45, 55, 28], [48, 58, 28], [50, 58, 28]], float),
+              np.array([-5, 3, 0, -3, -6], float), 0.55),
+    "point": (np.array([[12, 35, 30], [4, 6, 3], [75, 95, 45], [80, 95, 45], [82, 95, 45]], float),
+              np.array([-8, 4, 0, -3, -6], float), 0.7),
+    "fist": (np.array([[15, 40, 35], [75, 95, 50], [80, 95, 50], [82, 95, 50], [85, 95, 50]], float),
+             np.array([-10, 2, 0, -2, -4], float), 0.8),
+    "pinch": (np.array([[10, 25, 20], [35, 40, 22], [20, 25, 12], [24, 28, 14], [26, 30, 15]], float),
+              np.array([-5, 6, 0, -5, -10], float), 0.85),
+}
+_GESTURE_NAMES = tuple(_GESTURES)
+_GESTURE_WEIGHTS = np.array([0.28, 0.28, 0.14, 0.12, 0.08, 0.10])
+
+
+def _gesture_track(rng: np.random.Generator, n_frames: int, fps: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Finger articulation over time: a random gesture sequence with smooth transitions.
+
+    Returns flexion (F, 5, 3) rad, abduction (F, 5) rad, opposition (F,).
+    """
+    t_s = np.arange(n_frames) / fps
+    total = t_s[-1] if n_frames > 1 else 0.0
+    keys_t, keys_g = [], []
+    tk = -rng.uniform(0.0, 1.5)
+    while tk <= total + 3.0:
+        keys_t.append(tk)
+        keys_g.append(rng.choice(len(_GESTURE_NAMES), p=_GESTURE_WEIGHTS))
+        tk += rng.uniform(1.0, 2.4)
+    keys_t = np.asarray(keys_t)
+    flex = np.stack([_GESTURES[_GESTURE_NAMES[g]][0] for g in keys_g])
+    abd = np.stack([_GESTURES[_GESTURE_NAMES[g]][1] for g in keys_g])
+    opp = np.array([_GESTURES[_GESTURE_NAMES[g]][2] for g in keys_g])
+    idx = np.clip(np.searchsorted(keys_t, t_s, side="right") - 1, 0, len(keys_t) - 2)
+    # hold each gesture, then blend to the next over the last 0.7 s of its slot
+    slot = keys_t[idx + 1] - keys_t[idx]
+    blend_s = np.minimum(0.7, 0.8 * slot)
+    u = np.clip((t_s - (keys_t[idx + 1] - blend_s)) / blend_s, 0, 1)
+    u = u * u * (3 - 2 * u)
+    f = (1 - u)[:, None, None] * flex[idx] + u[:, None, None] * flex[idx + 1]
+    a = (1 - u)[:, None] * abd[idx] + u[:, None] * abd[idx + 1]
+    o = (1 - u) * opp[idx] + u * opp[idx + 1]
+    # small independent finger wiggle
+    wiggle = np.stack([np.stack([_sum_of_sines(rng, t_s, 5.0, 2, 0.2, 0.8) for _ in range(3)], axis=-1)
+                       for _ in range(5)], axis=1)
+    f = f + wiggle
+    return np.radians(f), np.radians(a), o
+
+
+@dataclass(frozen=True)
+class HandMotion:
+    """One hand over a session, scene frame.
+
+    pose: HandPose with (F, ...) arrays; elbow_mm, shoulder_mm: (F, 3) arm anchors for the sleeve.
+    """
+
+    person: int
+    side: str
+    shape: HandShape
+    pose: HandPose
+    elbow_mm: np.ndarray
+    shoulder_mm: np.ndarray
+
+
+@dataclass(frozen=True)
+class SceneMotion:
+    """All hands and bodies of a session (scene frame)."""
+
+    n_frames: int
+    fps: float
+    hands: dict[tuple[int, str], HandMotion]
+    torso_mm: np.ndarray  # (2, 3) torso (chest) centre of each person (static)
+
+    def hand(self, person: int, side: str) -> HandMotion:
+        return self.hands[(person, side)]
+
+
+def _facing(person: int) -> float:
+    """+1 if the person faces +X (person 0), -1 otherwise."""
+    return 1.0 if person == 0 else -1.0
+
+
+def _anchor(person: int, side: str) -> np.ndarray:
+    fx = _facing(person)
+    # a person's right is -Y when facing +X
+    lateral = -1.0 if side == "Right" else 1.0
+    return np.array([-fx * HAND_ANCHOR_X_MM, fx * lateral * HAND_ANCHOR_Y_MM, HAND_ANCHOR_Z_MM])
+
+
+def make_motion(rng: np.random.Generator, n_frames: int, fps: float) -> SceneMotion:
+    """Smooth, seed-determined motion of both persons' hands with the scripted events."""
+    if n_frames < 1:
+        raise ValueError(f"n_frames must be >= 1, got {n_frames}")
+    t_s = np.arange(n_frames) / fps
+    tau = np.arange(n_frames) / max(n_frames - 1, 1)  # session fraction 0..1
+    jitter_events = {k: (a + rng.uniform(-0.01, 0.01), b + rng.uniform(-0.01, 0.01)) for k, (a, b) in EVENTS.items()}
+    w = {k: _smooth_window(tau, a, b) for k, (a, b) in jitter_events.items()}
+
+    # torsos are static (rendered once into the background)
+    torso = np.zeros((2, 3))
+    for p in (0, 1):
+        torso[p] = np.array([-_facing(p) * PERSON_X_MM, rng.uniform(-20, 20), 300.0])
+
+    hands = {}
+    for person, side in HAND_KEYS:
+        fx = _facing(person)
+        anchor = _anchor(person, side)
+        wrist = np.empty((n_frames, 3))
+        wrist[:, 0] = anchor[0] + _sum_of_sines(rng, t_s, 45.0)
+        wrist[:, 1] = anchor[1] + _sum_of_sines(rng, t_s, 35.0)
+        wrist[:, 2] = anchor[2] + _sum_of_sines(rng, t_s, 28.0)
+        roll = np.radians(rng.uniform(-12, 12)) + np.radians(_sum_of_sines(rng, t_s, 22.0))
+        pitch = np.radians(_sum_of_sines(rng, t_s, 14.0))
+        yaw = np.radians(_sum_of_sines(rng, t_s, 14.0))
+        flex, abd, opp = _gesture_track(rng, n_frames, fps)
+        scale = rng.uniform(0.94, 1.02)
+        hands[(person, side)] = dict(wrist=wrist, roll=roll, pitch=pitch, yaw=yaw, flex=flex, abd=abd, opp=opp,
+                                     scale=scale)
+
+    def blend(key, name, target, weight):
+        h = hands[key]
+        h[name] = (1 - weight[:, None] if h[name].ndim == 2 else 1 - weight) * h[name] + \
+            (weight[:, None] if h[name].ndim == 2 else weight) * target
+
+    # reach / handover: person 0 Right, palm up, to the partner's side; partner's Left comes over it
+    wr = w["reach"]
+    blend((0, "Right"), "wrist", np.array([70.0, -150.0, 135.0]), wr)
+    blend((0, "Right"), "roll", np.radians(150.0), wr)
+    blend((0, "Right"), "pitch", np.radians(8.0), wr)
+    blend((1, "Left"), "wrist", np.array([215.0, -130.0, 235.0]), wr)
+    blend((1, "Left"), "roll", np.radians(-5.0), wr)
+    # leave: person 1 Right far aside and up (out of the second camera, still in the first)
+    blend((1, "Right"), "wrist", np.array([600.0, 560.0, 330.0]), w["leave"])
+    # meet: both Left hands near the table centre, offset along camera 2's line of sight
+    d2 = np.array([-np.sqrt(0.5), np.sqrt(0.5), 0.0])
+    blend((0, "Left"), "wrist", np.array([0.0, 0.0, 175.0]) + 95.0 * d2, w["meet"])
+    blend((1, "Left"), "wrist", np.array([0.0, 0.0, 135.0]) - 95.0 * d2, w["meet"])
+    # cross: person 0 crosses its hands, Left above Right
+    blend((0, "Left"), "wrist", np.array([-250.0, -110.0, 240.0]), w["cross"])
+    blend((0, "Right"), "wrist", np.array([-240.0, 120.0, 140.0]), w["cross"])
+
+    out = {}
+    for (person, side), h in hands.items():
+        fx = _facing(person)
+        lateral = -1.0 if side == "Right" else 1.0
+        shoulder = np.broadcast_to(torso[person] + np.array([0.0, fx * lateral * 185.0, 90.0]), (n_frames, 3))
+        # elbow: 250 mm from the wrist towards a point below and outside the shoulder
+        elbow_target = shoulder + np.array([fx * 60.0, fx * lateral * 60.0, -260.0])
+        to_elbow = elbow_target - h["wrist"]
+        to_elbow /= np.linalg.norm(to_elbow, axis=-1, keepdims=True)
+        elbow = h["wrist"] + 250.0 * to_elbow
+        forward = -to_elbow
+        # palm-down base frame: e2 along the forearm, e3 (palm normal) as close to -Z as possible
+        down = np.array([0.0, 0.0, -1.0])
+        e3 = down - np.sum(down * forward, axis=-1, keepdims=True) * forward
+        e3 /= np.linalg.norm(e3, axis=-1, keepdims=True)
+        e1 = np.cross(forward, e3)
+        base = np.stack([e1, forward, e3], axis=-1)  # columns
+        sgn = 1.0 if side == "Right" else -1.0  # mirror the sense of roll and yaw for the left hand
+        Rroll = rotation_about(np.broadcast_to([0.0, 1.0, 0.0], (n_frames, 3)), sgn * h["roll"])
+        Rpitch = rotation_about(np.broadcast_to([1.0, 0.0, 0.0], (n_frames, 3)), h["pitch"])
+        Ryaw = rotation_about(np.broadcast_to([0.0, 0.0, 1.0], (n_frames, 3)), sgn * h["yaw"])
+        R = base @ Rroll @ Rpitch @ Ryaw
+        pose = HandPose(wrist_mm=h["wrist"], R=R, flexion_rad=h["flex"], abduction_rad=h["abd"],
+                        opposition=np.clip(h["opp"], 0, 1))
+        out[(person, side)] = HandMotion(person, side, HandShape(float(h["scale"])), pose, elbow, shoulder)
+    return SceneMotion(n_frames, fps, out, torso)
+
+
+# ----------------------------------------------------------------------------------------------
+# room
+
+
+TABLE_HALF_MM = (820.0, 520.0)
+ROOM_HALF_MM = 1750.0
+FLOOR_Z_MM = -740.0
+
+
+def render_room(rays_cam: np.ndarray, R: np.ndarray, T: np.ndarray, appearance: Appearance,
+                rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Background of one camera: table top, floor and two walls, softly lit and lightly textured.
+
+    rays_cam: (H, W, 3) unit rays in the camera frame; (R, T) scene -> camera.
+    Returns colour (H, W, 3) float32 BGR 0-255 and ray distance (H, W) float32 mm.
+    """
+    h, w = rays_cam.shape[:2]
+    origin = -R.T @ T
+    d = rays_cam.astype(np.float64) @ R  # scene-frame ray directions
+    depth = np.full((h, w), np.inf)
+    colour = np.zeros((h, w, 3))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # table top z = 0 inside its rectangle
+        t_tab = -origin[2] / d[..., 2]
+        p = origin + t_tab[..., None] * d
+        on_table = (t_tab > 0) & (np.abs(p[..., 0]) < TABLE_HALF_MM[0]) & (np.abs(p[..., 1]) < TABLE_HALF_MM[1])
+        t_floor = (FLOOR_Z_MM - origin[2]) / d[..., 2]
+        t_wx = (ROOM_HALF_MM - origin[0]) / d[..., 0]
+        t_wy = (ROOM_HALF_MM - origin[1]) / d[..., 1]
+        t_wnx = (-ROOM_HALF_MM - origin[0]) / d[..., 0]
+        t_wny = (-ROOM_HALF_MM - origin[1]) / d[..., 1]
+    cands = [np.where(on_table, t_tab, np.inf), t_floor, t_wx, t_wy, t_wnx, t_wny]
+    cands = [np.where(np.isfinite(c) & (c > 0), c, np.inf) for c in cands]
+    which = np.argmin(np.stack(cands), axis=0)
+    depth = np.min(np.stack(cands), axis=0)
+    p = origin + np.where(np.isfinite(depth), depth, 1e5)[..., None] * d
+
+    # procedural textures: low-frequency blotches plus fine grain
+    def blotch(u, v, scale):
+        phase = rng.uniform(0, 2 * np.pi, 4)
+        return (np.sin(u / scale + phase[0]) * np.sin(v / (1.3 * scale) + phase[1])
+                + 0.5 * np.sin((u + v) / (0.6 * scale) + phase[2]) + 0.3 * np.sin((u - 2 * v) / (0.35 * scale) + phase[3]))
+
+    grain = rng.normal(0.0, 1.0, (h, w))
+    grain = 0.5 * grain + 0.5 * np.roll(grain, 1, axis=1)
+    # table: laminate with faint long streaks along X, darker towards its edges
+    tex = 0.035 * blotch(p[..., 0], p[..., 1], 140.0) + 0.02 * np.sin(p[..., 1] / 7.0 + 0.3 * np.sin(p[..., 0] / 90.0))
+    edge = np.clip(1.0 - 0.25 * (np.abs(p[..., 0]) / TABLE_HALF_MM[0]) ** 4, 0.7, 1.0)
+    light_pool = 0.9 + 0.12 * np.exp(-(p[..., 0] ** 2 + p[..., 1] ** 2) / (2 * 600.0 ** 2))
+    table_col = appearance.table[None, None, :] * ((1 + tex) * edge * light_pool)[..., None]
+    wall_tex = 1.0 + 0.02 * blotch(p[..., 0] + p[..., 1], p[..., 2], 300.0)
+    wall_shade = np.clip(0.85 + 0.15 * (p[..., 2] - FLOOR_Z_MM) / 2000.0, 0.7, 1.05)
+    wallx = appearance.walls[0][None, None, :] * (wall_tex * wall_shade)[..., None]
+    wally = appearance.walls[1][None, None, :] * (wall_tex * wall_shade)[..., None]
+    floor_col = appearance.floor[None, None, :] * (1.0 + 0.05 * blotch(p[..., 0], p[..., 1], 200.0))[..., None]
+    colour[:] = floor_col
+    colour[(which == 2) | (which == 4)] = wallx[(which == 2) | (which == 4)]
+    colour[(which == 3) | (which == 5)] = wally[(which == 3) | (which == 5)]
+    colour[which == 0] = table_col[which == 0]
+    colour = colour * (1.0 + 0.012 * grain[..., None])
+    return (np.clip(colour, 0, 1) * 255.0).astype(np.float32), depth.astype(np.float32)
+
+
+def arm_solids(motion: SceneMotion, frame: int, appearance: Appearance) -> "Solids":
+    """Sleeved fore- and upper arms of both persons at ``frame`` (scene frame)."""
+    from hands3d.synthetic.render import Solids
+
+    solids = Solids()
+    for (person, side), hand in motion.hands.items():
+        cloth = np.append(appearance.cloth[person], 0.02)
+        R = hand.pose.R[frame]
+        wrist = hand.pose.wrist_mm[frame]
+        cuff = wrist - R[:, 1] * 45.0 * hand.shape.scale
+        elbow = hand.elbow_mm[frame]
+        shoulder = hand.shoulder_mm[frame]
+        solids.add_cones(cuff, elbow, 34.0, 46.0, cloth)
+        solids.add_cones(elbow, shoulder, 46.0, 56.0, cloth)
+    return solids
+
+
+def torso_solids(motion: SceneMotion, appearance: Appearance) -> "Solids":
+    """Static torsos and heads of both persons (scene frame)."""
+    from hands3d.synthetic.render import Solids
+
+    solids = Solids()
+    for person in (0, 1):
+        cloth = np.append(appearance.cloth[person], 0.02)
+        skin = np.append(appearance.skin[person], 0.06)
+        c = motion.torso_mm[person]
+        for dy in (-75.0, 75.0):
+            solids.add_cones(c + [0.0, dy, -380.0], c + [0.0, dy, 60.0], 125.0, 125.0, cloth)
+        solids.add_cones(c + [0.0, 0.0, 60.0], c + [0.0, 0.0, 120.0], 150.0, 60.0, cloth)
+        solids.add_spheres(c + [0.0, 0.0, 330.0], 95.0, skin)
+    return solids

@@ -1,0 +1,155 @@
+"""Synthesise one demo session: two videos, their calibrations and the exact 3D ground truth."""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from hands3d.calibration import write_opencv_yaml
+from hands3d.camera import Camera
+from hands3d.synthetic.hand_model import forward_kinematics, hand_solids
+from hands3d.synthetic.render import Lighting, Rasterizer, Solids, lens_warp
+from hands3d.synthetic.scene import (HAND_KEYS, SceneMotion, SceneRig, arm_solids, make_appearance, torso_solids,
+                                     make_motion, make_rig, render_room, Appearance)
+from hands3d.tables import write_table
+
+log = logging.getLogger(__name__)
+
+#: bumped whenever the rendered output of a given seed changes
+GENERATOR_VERSION = "1"
+NOISE_SIGMA = 2.2
+#: light direction in the scene frame (towards the light): above, slightly behind the cameras
+LIGHT_SCENE = np.array([-0.25, -0.45, 1.0])
+
+
+def scene_joints(motion: SceneMotion) -> dict[tuple[int, str], np.ndarray]:
+    """(F, 21, 3) scene-frame joints of every hand."""
+    return {key: forward_kinematics(h.shape, h.pose, h.side) for key, h in motion.hands.items()}
+
+
+def ground_truth_table(motion: SceneMotion, rig: SceneRig) -> pd.DataFrame:
+    """One row per (frame, person, side, landmark), world = first camera's frame, mm, sorted."""
+    joints = scene_joints(motion)
+    n = motion.n_frames
+    parts = []
+    for person, side in sorted(HAND_KEYS):
+        xyz = rig.scene_to_world(joints[(person, side)])  # (F, 21, 3)
+        parts.append(pd.DataFrame({
+            "frame": np.repeat(np.arange(n, dtype=np.int32), 21),
+            "person": np.full(n * 21, person, dtype=np.int8),
+            "side": np.full(n * 21, side, dtype=object),
+            "landmark": np.tile(np.arange(21, dtype=np.int8), n),
+            "X": xyz[..., 0].ravel(), "Y": xyz[..., 1].ravel(), "Z": xyz[..., 2].ravel(),
+        }))
+    df = pd.concat(parts, ignore_index=True)
+    return df.sort_values(["frame", "person", "side", "landmark"], kind="mergesort").reset_index(drop=True)
+
+
+class SessionRenderer:
+    """Renders the frames of one synthetic session, camera by camera (deterministic from the seed)."""
+
+    def __init__(self, n_frames: int, seed: int, cameras: Sequence[str] = ("FC1", "FC2"), fps: float = 25.0):
+        if n_frames < 1:
+            raise ValueError(f"n_frames must be >= 1, got {n_frames}")
+        self.seed = int(seed)
+        rng = np.random.default_rng(self.seed)
+        self.rig = make_rig(tuple(cameras))
+        self.appearance: Appearance = make_appearance(rng)
+        self.motion = make_motion(rng, n_frames, fps)
+        self.joints = scene_joints(self.motion)
+
+    @property
+    def cameras(self) -> tuple[Camera, ...]:
+        return self.rig.cameras
+
+    def solids(self, frame: int) -> Solids:
+        """Every solid of the scene at ``frame``, scene frame."""
+        solids = arm_solids(self.motion, frame, self.appearance)
+        for (person, side), hand in self.motion.hands.items():
+            hs = hand_solids(hand.shape, self.joints[(person, side)][frame], hand.pose.R[frame], side)
+            skin = np.append(self.appearance.skin[person], 0.07)
+            solids.add_cones(hs.cone_a, hs.cone_b, hs.cone_ra, hs.cone_rb, skin)
+            solids.add_ellipsoids(hs.ellipsoid_center, hs.ellipsoid_axes, skin)
+        return solids
+
+    def frames(self, camera_index: int) -> Iterator[np.ndarray]:
+        """The distorted BGR frames (720, 1280, 3) uint8 of one camera, in order."""
+        camera = self.rig.cameras[camera_index]
+        R, T = self.rig.scene_cameras[camera_index]
+        warp = lens_warp(camera)
+        rng = np.random.default_rng([self.seed, camera_index])
+        colour, depth = render_room(warp.rays, R, T, self.appearance, rng)
+        light = R @ (LIGHT_SCENE / np.linalg.norm(LIGHT_SCENE))
+        raster = Rasterizer(warp, colour, depth, Lighting(to_light=light))
+        raster.draw(raster.background, raster.background_depth, torso_solids(self.motion, self.appearance).transformed(R, T))
+        w, h = camera.image_size
+        pad = 64
+        noise_field = np.clip(np.round(rng.normal(0.0, NOISE_SIGMA, (h + pad, w + pad, 3))), -8, 8).astype(np.int16)
+        for frame in range(self.motion.n_frames):
+            canvas = raster.render(self.solids(frame).transformed(R, T))
+            oy, ox = rng.integers(0, pad, 2)
+            yield raster.finish(canvas, noise_field[oy:oy + h, ox:ox + w])
+
+
+def _partial(path: Path) -> Path:
+    """Temporary sibling of ``path`` that keeps its extension (OpenCV picks formats by it)."""
+    return path.with_name(f".{path.stem}.partial{path.suffix}")
+
+
+def synthesize_session(out_dir: str | Path, *, n_frames: int, seed: int, cameras: Sequence[str] = ("FC1", "FC2"),
+                       fps: float = 25.0) -> None:
+    """Render a synthetic two-person session into ``out_dir``.
+
+    Writes ``{camera}.mp4`` (1280x720, ``fps``, mp4v), ``{camera}.yaml`` (OpenCV calibration,
+    world = first camera's frame, mm) and ``ground_truth.parquet`` (frame, person, side, landmark,
+    X, Y, Z mm). Every file is written under a temporary name and renamed at the end.
+    Deterministic from ``seed``.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cameras = tuple(str(c) for c in cameras)
+    renderer = SessionRenderer(n_frames, seed, cameras, fps)
+    finals: list[tuple[Path, Path]] = []
+    try:
+        for index, camera in enumerate(renderer.cameras):
+            video = out_dir / f"{camera.name}.mp4"
+            tmp = _partial(video)
+            finals.append((tmp, video))
+            writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), camera.image_size)
+            if not writer.isOpened():
+                raise OSError(f"camera {camera.name}: cannot open video writer for {tmp}")
+            start = time.perf_counter()
+            try:
+                for frame in renderer.frames(index):
+                    writer.write(frame)
+            finally:
+                writer.release()
+            elapsed = time.perf_counter() - start
+            log.info("camera %s: rendered %d frames in %.1f s (%.1f frames/s)", camera.name, n_frames, elapsed,
+                     n_frames / max(elapsed, 1e-9))
+            calib = out_dir / f"{camera.name}.yaml"
+            tmp = _partial(calib)
+            finals.append((tmp, calib))
+            write_opencv_yaml(tmp, camera)
+        gt = ground_truth_table(renderer.motion, renderer.rig)
+        path = out_dir / "ground_truth.parquet"
+        tmp = _partial(path)
+        finals.append((tmp, path))
+        write_table(gt, tmp, "ground_truth", metadata={
+            "world_frame": f"camera {cameras[0]} (mm)", "cameras": list(cameras), "seed": int(seed),
+            "n_frames": int(n_frames), "fps": float(fps), "generator": f"hands3d.synthetic v{GENERATOR_VERSION}",
+        })
+        for tmp, final in finals:
+            os.replace(tmp, final)
+    except BaseException:
+        for tmp, _ in finals:
+            tmp.unlink(missing_ok=True)
+        raise
+    log.info("session %s: %d frames, cameras %s, seed %d", out_dir, n_frames, ", ".join(cameras), seed)
