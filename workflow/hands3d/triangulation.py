@@ -18,6 +18,11 @@ from hands3d.projection import project, project_with_jacobian, undistort_pixels
 log = logging.getLogger(__name__)
 
 LOSSES = ("linear", "soft_l1", "huber", "cauchy")
+# Robust losses: the Newton curvature along a view's residual, rho' + 2 rho'' z, is not allowed below this
+# fraction of rho'. Near the optimum (small z) the full second-order term gives quadratic convergence; far
+# from it the loss is L1-like, the unclamped curvature ~0 would overshoot, and the IRLS curvature rho' is
+# the better model (every view's error shrinks together).
+MIN_CURVATURE_RATIO = 0.7
 
 __all__ = [
     "LOSSES",
@@ -296,8 +301,8 @@ def refine_points(
         cost[bad] = np.inf
         # Second-order term of the robust loss along each view's residual (Triggs et al. 2000, as scipy does):
         # per view the Gauss-Newton Hessian is w J^T (rho' I + 2 rho'' e e^T / s^2) J. The curvature along e,
-        # rho' + 2 rho'' z, is clamped at 10 % of rho' (Cauchy beyond its inflection point).
-        along = np.maximum(drho + 2.0 * d2rho * z, 0.1 * drho)
+        # rho' + 2 rho'' z, is clamped at MIN_CURVATURE_RATIO rho'.
+        along = np.maximum(drho + 2.0 * d2rho * z, MIN_CURVATURE_RATIO * drho)
         with np.errstate(divide="ignore", invalid="ignore"):
             corr = np.where(sq > 0.0, w * (along - drho) / sq, 0.0)  # (M, V), <= 0
         omega = np.repeat(w * drho, 2, axis=1)
@@ -317,17 +322,18 @@ def refine_points(
     for _iteration in range(max_iterations):
         if active.size == 0:
             break
-        # Gauss-Newton normal equations with IRLS weights (the usual first-order IRLS model of the robust loss),
-        # Marquardt-damped: (J^T W J + lambda diag(J^T W J)) dx = -J^T W r.
+        # Gauss-Newton normal equations with IRLS weights rho' (plus the robust loss's second-order term),
+        # Marquardt-damped with the diagonal of the IRLS part, which is positive whenever two views are used:
+        # (J^T W J + C + lambda diag(J^T W J)) dx = -J^T W r.
         jw_t = (jac * omega[:, :, None]).transpose(0, 2, 1)  # (M, 3, 2V)
         hess = jw_t @ jac
         grad = (jw_t @ res[:, :, None])[:, :, 0]
+        diag = hess[:, [0, 1, 2], [0, 1, 2]]
         if loss != "linear":
             jte = (jac * res[:, :, None]).reshape(-1, n_views, 2, 3).sum(axis=2)  # (M, V, 3) J_v^T e_v
             hess += (jte * corr[:, :, None]).transpose(0, 2, 1) @ jte
-        damped = hess.copy()
-        diag = damped[:, [0, 1, 2], [0, 1, 2]]
-        damped[:, [0, 1, 2], [0, 1, 2]] = diag + lam[:, None] * np.maximum(diag, 1e-12)
+        damped = hess
+        damped[:, [0, 1, 2], [0, 1, 2]] += lam[:, None] * np.maximum(diag, 1e-12)
         step = -_solve_sym3(damped, grad)
         step_ok = np.isfinite(step).all(axis=1)
         step[~step_ok] = 0.0
@@ -354,7 +360,7 @@ def refine_points(
         cost[accept] = c_cost[accept]
         omega[accept] = c_omega[accept]
         corr[accept] = c_corr[accept]
-        lam = np.where(accept, np.maximum(lam * 0.1, 1e-9), lam * 10.0)
+        lam = np.where(accept, np.maximum(lam * 0.1, 1e-9), np.maximum(lam * 10.0, 1e-2))
         # Frozen when damping explodes (no descent direction left).
         stuck = lam > 1e8
         if stuck.any():
