@@ -6,6 +6,7 @@ configfile: "config/config.yaml"
 
 include: "rules/common.smk"
 include: "rules/demo.smk"
+include: "rules/inputs.smk"
 include: "rules/landmarks.smk"
 include: "rules/association.smk"
 include: "rules/triangulation.smk"

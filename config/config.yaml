@@ -15,6 +15,12 @@ demo:
     demo01: {seed: 11, n_frames: 150}
     demo02: {seed: 22, n_frames: 150}
 
+# Checks of each session's videos and calibrations before MediaPipe runs.
+inputs:
+  on_mismatch: warn      # cameras with different frame counts/rates: warn and use the
+                         # common frames, or "fail" the session
+  fps_tolerance: 0.01    # relative
+
 # MediaPipe Hands, video mode, on every frame.
 landmarks:
   max_num_hands: 4

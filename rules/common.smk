@@ -30,6 +30,7 @@ wildcard_constraints:
 # Library code behind each stage; a change reruns that stage (see hands3d.provenance).
 CODE = {
     "demo": source_hash(["hands3d.synthetic", "hands3d.camera", "hands3d.calibration", "hands3d.tables"]),
+    "inputs": source_hash(["hands3d.inputs", "hands3d.video", "hands3d.calibration", "hands3d.camera"]),
     "landmarks": source_hash(["hands3d.landmarks", "hands3d.video", "hands3d.tables"]),
     "association": source_hash(["hands3d.association", "hands3d.calibration", "hands3d.camera",
                                 "hands3d.projection", "hands3d.triangulation", "hands3d.tables"]),

@@ -4,6 +4,7 @@
 rule extract_landmarks:
     input:
         video=video_file,
+        inputs="results/{session}/inputs.json",
     output:
         "results/{session}/landmarks/{camera}.parquet",
     params:

@@ -47,8 +47,9 @@ def correct_handedness(label: str, mirrored: bool) -> str:
     return {"Left": "Right", "Right": "Left"}[label]
 
 
-def extract_landmarks(video: str | Path, params: LandmarkParams) -> tuple[pd.DataFrame, dict[str, Any]]:
-    """Run MediaPipe Hands (video mode) over every frame of `video`.
+def extract_landmarks(video: str | Path, params: LandmarkParams,
+                      max_frames: int | None = None) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """Run MediaPipe Hands (video mode) over every frame of `video` (the first `max_frames` if given).
 
     Returns the landmarks table (README, "landmarks/{camera}.parquet"; 21 rows per detection, x, y in
     pixels of the raw image) and video facts (frame count actually decoded, fps, width, height,
@@ -68,7 +69,7 @@ def extract_landmarks(video: str | Path, params: LandmarkParams) -> tuple[pd.Dat
     start = time.perf_counter()
     n_frames = 0
     try:
-        for frame_index, bgr in iter_frames(video):
+        for frame_index, bgr in iter_frames(video, max_frames):
             height, width = bgr.shape[:2]
             result = hands.process(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
             n_frames = frame_index + 1
@@ -80,6 +81,10 @@ def extract_landmarks(video: str | Path, params: LandmarkParams) -> tuple[pd.Dat
     finally:
         hands.close()
     seconds = time.perf_counter() - start
+    expected = min(info.frame_count, max_frames or info.frame_count)
+    if info.frame_count > 0 and n_frames < expected:
+        log.warning("%s: decoded only %d of the %d frames the container announces: truncated video?",
+                    video, n_frames, expected)
     log.info("%s: done, %d frames in %.1f s (%.1f frames/s), %d detections", video, n_frames, seconds,
              n_frames / max(seconds, 1e-9), sum(len(c["frame"]) for c in chunks) // N_LANDMARKS)
     if chunks:

@@ -27,6 +27,13 @@ properties:
           required: [seed, n_frames]
           additionalProperties: false
     additionalProperties: false
+  inputs:
+    type: object
+    default: {}
+    properties:
+      on_mismatch: {type: string, enum: [warn, fail], default: warn}
+      fps_tolerance: {type: number, minimum: 0, maximum: 1, default: 0.01}
+    additionalProperties: false
   landmarks:
     type: object
     default: {}

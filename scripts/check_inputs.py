@@ -1,0 +1,11 @@
+"""Snakemake adapter: check one session's videos and calibrations before the expensive stages."""
+
+from hands3d.inputs import InputParams, check_session
+from hands3d.logs import log_to_file
+from hands3d.tables import write_json
+
+log_to_file(snakemake.log[0])
+names = list(snakemake.params.cameras)
+facts = check_session(snakemake.wildcards.session, dict(zip(names, snakemake.input.videos)),
+                      list(zip(names, snakemake.input.calibrations)), InputParams.from_dict(snakemake.params.inputs))
+write_json(facts, snakemake.output[0])

@@ -1,0 +1,81 @@
+"""Cheap checks of a session's inputs before any expensive work: videos and calibrations.
+
+Every video is opened and its first frame decoded; every calibration is read and the rig checked.
+Cameras of one session that disagree on frame count or frame rate are either reported and cut to
+their common frames, or rejected, as configured.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, fields
+from typing import Any, Mapping, Sequence
+
+from hands3d.calibration import load_cameras, validate_rig
+from hands3d.video import VideoError, probe_video
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class InputParams:
+    """Config section `inputs`."""
+
+    on_mismatch: str = "warn"  # "warn": process the common frames; "fail": stop the session
+    fps_tolerance: float = 0.01  # relative difference of frame rates still taken as equal
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> "InputParams":
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"inputs: unknown setting(s) {unknown}; known: {sorted(known)}")
+        params = cls(**values)
+        if params.on_mismatch not in ("warn", "fail"):
+            raise ValueError(f"inputs.on_mismatch must be 'warn' or 'fail', not {params.on_mismatch!r}")
+        return params
+
+
+def check_session(session: str, videos: Mapping[str, str], calibrations: Sequence[tuple[str, str]],
+                  params: InputParams) -> dict[str, Any]:
+    """Validate one session's videos and calibrations; return their facts.
+
+    videos: camera -> video path; calibrations: (camera, calibration path) in sheet order.
+    Returns {"session", "frames" (common frame count), "fps", "cameras": {camera: video facts},
+    "warnings": [...]}. Raises VideoError or CalibrationError naming the file, or ValueError for a
+    mismatch when `params.on_mismatch` is "fail".
+    """
+    cameras = load_cameras(list(calibrations))
+    validate_rig(cameras, source=f"session {session}")
+    infos = {camera: probe_video(path) for camera, path in videos.items()}
+    warnings: list[str] = []
+    for camera, info in infos.items():
+        calibrated = next(c for c in cameras if c.name == camera).image_size
+        if calibrated is not None and calibrated != (info.width, info.height):
+            raise VideoError(f"video {info.path}: frames are {info.width}x{info.height} but the calibration of "
+                             f"camera {camera} is for {calibrated[0]}x{calibrated[1]}")
+        if info.frame_count <= 0:
+            warnings.append(f"video {info.path}: the container gives no frame count")
+    counts = {c: i.frame_count for c, i in infos.items() if i.frame_count > 0}
+    rates = {c: i.fps for c, i in infos.items()}
+    if counts and len(set(counts.values())) > 1:
+        warnings.append(f"session {session}: cameras have different frame counts "
+                        + ", ".join(f"{c} {n} ({infos[c].path})" for c, n in counts.items())
+                        + f"; processing the common {min(counts.values())} frames")
+    reference = max(rates.values())
+    if any(abs(r - reference) > params.fps_tolerance * reference for r in rates.values()):
+        warnings.append(f"session {session}: cameras have different frame rates "
+                        + ", ".join(f"{c} {r:.3f} fps ({infos[c].path})" for c, r in rates.items()))
+    mismatch = [w for w in warnings if "different" in w]
+    if mismatch and params.on_mismatch == "fail":
+        raise ValueError("; ".join(mismatch) + " (inputs.on_mismatch is 'fail')")
+    for warning in warnings:
+        log.warning(warning)
+    return {
+        "session": session,
+        "frames": min(counts.values()) if counts else None,
+        "fps": min(rates.values()),
+        "cameras": {c: {"video": i.path, "frame_count": i.frame_count, "fps": i.fps, "width": i.width,
+                        "height": i.height} for c, i in infos.items()},
+        "warnings": warnings,
+    }
