@@ -84,6 +84,8 @@ class AssociationParams:
     mono_gate_px: float = 60.0  # median 2D distance to the predicted projection, one frame later
     mono_gate_growth_px: float = 8.0  # per missed frame
     mono_gate_max_px: float = 150.0
+    mono_depth_growth_mm: float = 20.0  # unobserved motion along the viewing ray allowed per one-view frame
+    mono_depth_max_mm: float = 400.0
     max_gap_frames: int = 15  # frames a track survives without any detection
     min_track_frames: int = 5  # triangulated frames needed to keep a track
     position_smoothing: float = 0.8  # alpha of the alpha-beta filter (1 = trust the measurement)
@@ -99,6 +101,7 @@ class AssociationParams:
     side_evidence_scale: float = 0.15  # chirality giving a full vote for one frame
     side_label_weight: float = 0.5  # MediaPipe label weight, in frames of evidence (a tie-breaker)
     side_min_evidence: float = 3.0  # |side score| above which two tracklets are confidently of one side
+    side_mismatch_mm: float = 80.0  # added to a hand-to-track distance when its geometry contradicts the track's side
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any] | None) -> "AssociationParams":
@@ -194,7 +197,8 @@ class StereoCandidates:
     """Every (camera-1 detection, camera-2 detection) pair of the same frame, triangulated.
 
     row_a, row_b: (P,) detection rows; frame: (P,); points: (P, 21, 3); cost: (P,) median landmark
-    reprojection error px (inf if inadmissible); chirality: (P,) :func:`hands3d.handedness.chirality`.
+    reprojection error px (inf if inadmissible); side_vote: (P,) in [-1, 1], the clipped
+    :func:`hands3d.handedness.chirality` of the triangulated hand (> 0 right).
     bounds: frame -> (start, stop) slice of the frame's pairs.
     """
 
@@ -203,6 +207,7 @@ class StereoCandidates:
     frame: np.ndarray
     points: np.ndarray
     cost: np.ndarray
+    side_vote: np.ndarray
     bounds: dict[int, tuple[int, int]]
 
 
@@ -216,7 +221,7 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     frame = pairs["frame"].to_numpy(dtype=np.int64)
     n = row_a.size
     if n == 0:
-        return StereoCandidates(row_a, row_b, frame, np.zeros((0, N_LANDMARKS, 3)), np.zeros(0), {})
+        return StereoCandidates(row_a, row_b, frame, np.zeros((0, N_LANDMARKS, 3)), np.zeros(0), np.zeros(0), {})
     pixels = np.stack([view_a.pixels[row_a], view_b.pixels[row_b]], axis=2)  # (P, 21, 2, 2)
     result = triangulate(pixels.reshape(n * N_LANDMARKS, 2, 2), None, [view_a.camera, view_b.camera],
                          refine=False)
@@ -237,7 +242,8 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     starts = np.flatnonzero(np.r_[True, frame[1:] != frame[:-1]])
     stops = np.r_[starts[1:], n]
     bounds = {int(frame[s]): (int(s), int(e)) for s, e in zip(starts, stops)}
-    return StereoCandidates(row_a, row_b, frame, points, cost, bounds)
+    side_vote = np.nan_to_num(np.clip(chirality(points) / params.side_evidence_scale, -1.0, 1.0))
+    return StereoCandidates(row_a, row_b, frame, points, cost, side_vote, bounds)
 
 
 def _median_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -249,6 +255,32 @@ def _median_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     all_nan = np.isnan(d).all(axis=-1)
     d[all_nan] = np.inf
     return np.nanmedian(d, axis=-1)
+
+
+def _track_distance(hands: np.ndarray, predicted: np.ndarray, tracks: Sequence[Track], max_slide_mm: float
+                    ) -> np.ndarray:
+    """(Q, 21, 3) triangulated hands x (K, 21, 3) predictions -> (Q, K) median joint distance (mm).
+
+    A track seen by one view only may have moved unobserved along that view's ray: its prediction slides
+    along ``track.ray`` by up to ``track.ray_uncertainty_mm`` (at most `max_slide_mm`) towards the hand.
+    """
+    if len(tracks) == 0 or hands.shape[0] == 0:
+        return np.full((hands.shape[0], len(tracks)), np.inf)
+    rays = np.array([tr.ray for tr in tracks])  # (K, 3)
+    slack = np.minimum([tr.ray_uncertainty_mm for tr in tracks], max_slide_mm)  # (K,)
+    with np.errstate(invalid="ignore"):
+        delta = np.nanmean(hands, axis=1)[:, None, :] - np.nanmean(predicted, axis=1)[None, :, :]  # (Q, K, 3)
+    along = np.clip(np.nan_to_num(np.sum(delta * rays[None], axis=-1)), -slack, slack)  # (Q, K)
+    shifted = predicted[None] + along[..., None, None] * rays[None, :, None, :]  # (Q, K, 21, 3)
+    d = np.linalg.norm(hands[:, None] - shifted, axis=-1)
+    d = np.where(np.isfinite(d), d, np.nan)
+    with np.errstate(invalid="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            out = np.nanmedian(d, axis=-1)
+    return np.where(np.isfinite(out), out, np.inf)
 
 
 class _Tracker:
@@ -287,7 +319,11 @@ class _Tracker:
         # 2. pairs -> tracks in 3D
         if pairs:
             hands = np.array([self.cand.points[k] for _, _, k in pairs])
-            cost = _median_distance(hands, predicted) if len(active) else np.zeros((len(pairs), 0))
+            cost = _track_distance(hands, predicted, active, p.mono_depth_max_mm)
+            if active:
+                votes = np.array([self.cand.side_vote[k] for _, _, k in pairs])
+                track_side = np.tanh(np.array([tr.side_votes for tr in active]) / p.side_min_evidence)
+                cost = cost + p.side_mismatch_mm * np.maximum(0.0, -votes[:, None] * track_side[None, :])
             gate = self._gate(p.track_gate_mm, p.track_gate_growth_mm, p.track_gate_max_mm, gaps)[None, :]
             matched = dict(assign(cost, gate))
             for q, (i, j, k) in enumerate(pairs):
@@ -298,6 +334,7 @@ class _Tracker:
                                   first_frame=t, last_frame=t)
                     self.tracks.append(track)
                 track.update_stereo(t, hands[q], p.position_smoothing, p.velocity_smoothing, p.velocity_decay)
+                track.side_votes += float(self.cand.side_vote[k])
                 track.observations += [(t, 0, int(rows[0][i])), (t, 1, int(rows[1][j]))]
                 self.used[0][rows[0][i]] = True
                 self.used[1][rows[1][j]] = True
@@ -375,7 +412,7 @@ class _Tracker:
             track = active[k]
             view = self.views[c]
             track.update_mono(t, view.camera, view.normalized[row], p.position_smoothing, p.velocity_smoothing,
-                              p.velocity_decay)
+                              p.velocity_decay, p.mono_depth_growth_mm)
             track.observations.append((t, c, row))
             self.used[c][row] = True
 
@@ -419,7 +456,7 @@ def _extend_backward(tracks: list[Track], views: list[ViewDetections], used: lis
         for r, (_, c, row) in best.items():
             w = slots[r]
             w.update_mono(t, views[c].camera, views[c].normalized[row], p.position_smoothing,
-                          p.velocity_smoothing, p.velocity_decay)
+                          p.velocity_smoothing, p.velocity_decay, p.mono_depth_growth_mm)
             by_index[w.index].observations.append((t, c, row))
             used[c][row] = True
 

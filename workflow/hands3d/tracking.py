@@ -55,6 +55,8 @@ class Track:
     joints: (21, 3) filtered 3D joints (mm) at ``last_frame``; velocity: (3,) mm/frame of the centroid.
     observations: (frame, view index, detection row) of every detection assigned to the track.
     stereo_frames / stereo_joints: the frames where two or more views were triangulated and their (21, 3) joints.
+    ray / ray_uncertainty_mm: after one-view updates, the unit viewing ray of the last view and how far (mm)
+    the hand may have moved along it unobserved (0 after a stereo update).
     """
 
     index: int
@@ -65,6 +67,9 @@ class Track:
     observations: list[tuple[int, int, int]] = field(default_factory=list)
     stereo_frames: list[int] = field(default_factory=list)
     stereo_joints: list[np.ndarray] = field(default_factory=list)
+    ray: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    ray_uncertainty_mm: float = 0.0
+    side_votes: float = 0.0  # running sum of per-frame left/right votes (> 0 right)
 
     @property
     def n_stereo(self) -> int:
@@ -101,26 +106,32 @@ class Track:
         self.joints = shape + self._c_new
         self.last_frame = frame
         self.first_frame = min(self.first_frame, frame)
+        self.ray_uncertainty_mm = 0.0
         self.stereo_frames.append(frame)
         self.stereo_joints.append(joints)
 
     def update_mono(self, frame: int, camera: Camera, normalized: np.ndarray, alpha: float, beta: float,
-                    decay: float) -> None:
+                    decay: float, depth_growth_mm: float = 0.0) -> None:
         """Update with one view: normalized (21, 2) ideal image coordinates of the detection.
 
-        The depth along the camera's viewing ray is not observed: the hand moves in the plane at its
-        predicted depth so that its centroid projects onto the detection's centroid.
+        The depth along the camera's viewing rays is not observed: every landmark moves within the plane
+        of its predicted depth onto its ray, so the hand follows the image, and the track's uncertainty
+        along the ray (``ray``, ``ray_uncertainty_mm``) grows by `depth_growth_mm`.
         """
         predicted = self.predict(frame, decay)
         pc = camera.to_camera(predicted)  # (21, 3)
         ok = np.isfinite(normalized).all(axis=-1) & np.isfinite(pc).all(axis=-1) & (pc[:, 2] > 0)
         if ok.any():
-            depth = float(np.mean(pc[ok, 2]))
-            shift_norm = np.mean(normalized[ok] - pc[ok, :2] / pc[ok, 2:3], axis=0)
-            shift = camera.R.T @ np.array([shift_norm[0] * depth, shift_norm[1] * depth, 0.0])
-            c_meas = _centroid(predicted) + shift
+            depth = pc[:, 2:3]
+            measured_c = np.concatenate([normalized * depth, depth], axis=-1)
+            measured = np.where(ok[:, None], (measured_c - camera.T) @ camera.R, np.nan)  # R^T (x - T)
+            c_meas = _centroid(measured)
             predicted = self._filter(frame, c_meas, alpha, beta, decay)
-            self.joints = predicted - _centroid(predicted) + self._c_new
+            shape = np.where(ok[:, None], measured - c_meas, predicted - _centroid(predicted))
+            self.joints = shape + self._c_new
+            ray = self._c_new - camera.center
+            self.ray = ray / np.linalg.norm(ray)
+            self.ray_uncertainty_mm += depth_growth_mm * max(1, abs(frame - self.last_frame))
         else:
             self.joints = predicted
         self.last_frame = frame
