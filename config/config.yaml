@@ -45,7 +45,7 @@ triangulation:
 # What reaches hands3d.parquet. Lengths in the calibration's world units (mm).
 filtering:
   min_confidence: 0.5            # a view whose detection score is lower is not used
-  max_reprojection_error_px: 15.0
+  max_reprojection_error_px: 30.0
   require_complete: true         # keep a hand-frame only with all 21 landmarks
   max_bone_length: 120.0
   max_hand_span: 280.0
@@ -53,3 +53,24 @@ filtering:
 # Ground-truth evaluation, where the sheet names a ground_truth file.
 evaluation:
   match_threshold: 100.0         # mm; a reconstructed and a true hand further apart are not a match
+
+# Overlay videos results/{session}/overlay/{camera}.mp4: MediaPipe's 2D detections in green, the
+# reprojected 3D landmarks in red, labels (hand_id, person, side, method) and the frame number.
+overlays:
+  enabled: true          # false: `snakemake` skips them; `snakemake overlays` or one file still makes them
+  blur_faces: true       # MediaPipe face detector; faces it misses stay visible (README, "Overlay videos")
+  face_model: 1          # 0: short range (faces within ~2 m of the camera), 1: full range (~5 m)
+  face_min_confidence: 0.5
+  face_margin: 0.25      # each face box grows by this fraction of its size on every side
+  face_hold_frames: 5    # a face stays blurred where it was for this many frames after the detector loses it
+  point_radius_px: 4     # reprojected 3D landmarks; the 2D detections are drawn 2 px larger
+  line_thickness_px: 2
+  font_scale: 0.6
+  progress_every: 50     # frames between progress lines in the log
+
+# Exports for other tools (README, "Exports").
+exports:
+  csv: true              # results/{session}/exports/hands3d_wide.csv, one row per frame and hand
+  trc: true              # results/{session}/exports/trc/hand_{id}_person{p}_{side}.trc (OpenSim, Pose2Sim)
+  trc_units: mm          # mm or m (converted from the calibration's world units, taken to be mm)
+  trc_min_frames: 1      # hand tracks reconstructed in fewer frames get no TRC file

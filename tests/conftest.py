@@ -71,3 +71,13 @@ def landmarks_from_hands(hands: dict[int, list[np.ndarray | None]], camera: Came
     from hands3d.tables import conform, empty_table
 
     return conform(pd.concat(rows), "landmarks") if rows else empty_table("landmarks")
+
+
+@pytest.fixture(scope="session")
+def tiny_reference(tmp_path_factory):
+    """A clean, complete run of the workflow on the tiny rendered session. Do not modify it."""
+    from tinyrun import make_workdir, snakemake
+
+    workdir = make_workdir(tmp_path_factory.mktemp("reference"))
+    snakemake(workdir)
+    return workdir

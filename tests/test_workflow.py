@@ -7,9 +7,6 @@ association, triangulation, plots and evaluation, through the `snakemake` comman
 from __future__ import annotations
 
 import json
-import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pandas as pd
@@ -17,50 +14,16 @@ import pytest
 import yaml
 
 from hands3d.summary import SUMMARY_COLUMNS
-from hands3d.tables import SCHEMAS, check_schema, read_metadata
-
-REPO = Path(__file__).resolve().parents[1]
-SESSION = "tiny"
-CAMERAS = ["FC1", "FC2"]
-N_FRAMES = 16
+from hands3d.tables import check_schema, read_metadata
+from tinyrun import CAMERAS, N_FRAMES, SESSION, make_workdir, planned_jobs, snakemake, write_config
 
 pytestmark = pytest.mark.slow
 
 
-def snakemake(workdir: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile"), "-d", str(workdir),
-           "--configfile", str(workdir / "config.yaml"), "--cores", "2", *args]
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
-    if check and result.returncode != 0:
-        raise AssertionError(f"{' '.join(cmd)} failed:\n{result.stdout[-4000:]}\n{result.stderr[-4000:]}")
-    return result
-
-
-def write_config(workdir: Path, **sections) -> None:
-    config = yaml.safe_load((REPO / "config" / "config.yaml").read_text())
-    config["sessions"] = str(workdir / "sessions.tsv")
-    config["demo"]["sessions"] = {SESSION: {"seed": 5, "n_frames": N_FRAMES}}
-    config.update(sections)
-    (workdir / "config.yaml").write_text(yaml.safe_dump(config))
-
-
-def planned_jobs(result: subprocess.CompletedProcess) -> dict[str, int]:
-    """Rule -> job count from the 'Job stats' table of a dry run."""
-    text = result.stdout + result.stderr
-    if "Nothing to be done" in text:
-        return {}
-    table = text.split("Job stats:")[1].split("\n\n")[0]
-    return {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)\s*$", table, re.M) if m.group(1) != "total"}
-
-
 @pytest.fixture(scope="module")
-def workdir(tmp_path_factory) -> Path:
-    workdir = tmp_path_factory.mktemp("hands3d")
-    rows = ["session\tcamera\tvideo\tcalibration\tground_truth"]
-    rows += [f"{SESSION}\t{c}\tresources/demo/{SESSION}/{c}.mp4\tresources/demo/{SESSION}/{c}.yaml\t"
-             f"resources/demo/{SESSION}/ground_truth.parquet" for c in CAMERAS]
-    (workdir / "sessions.tsv").write_text("\n".join(rows) + "\n")
-    write_config(workdir)
+def workdir(tmp_path_factory, tiny_reference) -> Path:
+    """A tiny run this module may change and restore (the reference run stays untouched)."""
+    workdir = make_workdir(tmp_path_factory.mktemp("hands3d"), resources_from=tiny_reference)
     snakemake(workdir)
     return workdir
 

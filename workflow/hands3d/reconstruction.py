@@ -55,7 +55,7 @@ class FilterParams:
     """Config section `filtering`. Lengths are in the calibration's world units (mm)."""
 
     min_confidence: float = 0.5  # a view whose detection score is lower is not used
-    max_reprojection_error_px: float | None = 15.0  # a point with a larger error is dropped
+    max_reprojection_error_px: float | None = 30.0  # a point with a larger error is dropped
     require_complete: bool = True  # keep a hand-frame only if all 21 landmarks survive
     max_bone_length: float | None = 120.0  # a hand-frame with a longer bone is implausible
     max_hand_span: float | None = 280.0  # ... or wider than this between any two landmarks

@@ -63,7 +63,7 @@ properties:
     default: {}
     properties:
       min_confidence: {type: number, minimum: 0, maximum: 1, default: 0.5}
-      max_reprojection_error_px: {type: [number, "null"], exclusiveMinimum: 0, default: 15.0}
+      max_reprojection_error_px: {type: [number, "null"], exclusiveMinimum: 0, default: 30.0}
       require_complete: {type: boolean, default: true}
       max_bone_length: {type: [number, "null"], exclusiveMinimum: 0, default: 120.0}
       max_hand_span: {type: [number, "null"], exclusiveMinimum: 0, default: 280.0}
@@ -73,6 +73,30 @@ properties:
     default: {}
     properties:
       match_threshold: {type: number, exclusiveMinimum: 0, default: 100.0}
+    additionalProperties: false
+  overlays:
+    type: object
+    default: {}
+    properties:
+      enabled: {type: boolean, default: true}
+      blur_faces: {type: boolean, default: true}
+      face_model: {type: integer, enum: [0, 1], default: 1}
+      face_min_confidence: {type: number, minimum: 0, maximum: 1, default: 0.5}
+      face_margin: {type: number, minimum: 0, maximum: 2, default: 0.25}
+      face_hold_frames: {type: integer, minimum: 0, maximum: 1000, default: 5}
+      point_radius_px: {type: integer, minimum: 1, maximum: 50, default: 4}
+      line_thickness_px: {type: integer, minimum: 1, maximum: 50, default: 2}
+      font_scale: {type: number, exclusiveMinimum: 0, maximum: 10, default: 0.6}
+      progress_every: {type: integer, minimum: 1, default: 50}
+    additionalProperties: false
+  exports:
+    type: object
+    default: {}
+    properties:
+      csv: {type: boolean, default: true}
+      trc: {type: boolean, default: true}
+      trc_units: {type: string, enum: [mm, m], default: mm}
+      trc_min_frames: {type: integer, minimum: 1, default: 1}
     additionalProperties: false
 required: [sessions]
 additionalProperties: false
