@@ -11,7 +11,7 @@ from hands3d.evaluation import evaluate
 from hands3d.reconstruction import FilterParams, TriangulationParams, plausible_hands, reconstruct
 from hands3d.tables import SCHEMAS, check_schema, conform
 
-WRISTS = {0: np.array([-150.0, -80.0, 1300.0]), 1: np.array([120.0, -60.0, 1100.0])}
+WRISTS = {0: np.array([-150.0, -200.0, 1300.0]), 1: np.array([120.0, 0.0, 1100.0])}
 
 
 def scene(n_frames: int = 5) -> dict[int, list[np.ndarray]]:
@@ -57,7 +57,11 @@ def test_exact_observations_reconstruct_to_ground_truth(rig):
 
 
 def test_ghost_pairing_is_filtered_and_counted(rig):
-    """Pairing hand 0 in FC1 with hand 1 in FC2 gives a ghost: high error, long bones, dropped by filters."""
+    """Pairing hand 0 in FC1 with hand 1 in FC2 gives a ghost: high error, long bones, dropped by filters.
+
+    The two hands are at different heights, so the ghost is far from the epipolar lines; two hands on
+    the same epipolar line would make a geometrically consistent ghost that only tracking can reject.
+    """
     hands = scene(3)
     landmarks = {cam.name: landmarks_from_hands(hands, cam) for cam in rig}
     tracks = oracle_tracks(hands, ["FC1", "FC2"])
