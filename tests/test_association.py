@@ -82,9 +82,19 @@ def project_cv2(points: np.ndarray, camera: Camera) -> np.ndarray:
     return uv.reshape(points.shape[:-1] + (2,))
 
 
+def look_at(name: str, centre: np.ndarray, target: np.ndarray) -> Camera:
+    """A camera at `centre` looking at `target`, image rows along world +y (down)."""
+    z = (target - centre) / np.linalg.norm(target - centre)
+    y = np.array([0.0, 1.0, 0.0]) - z[1] * z
+    y /= np.linalg.norm(y)
+    R = np.stack([np.cross(y, z), y, z])
+    return Camera(name, CAMERAS[0].K, np.array([-0.3, 0.15, 0.0, 0.0, 0.0]), R, -R @ centre, (WIDTH, HEIGHT))
+
+
 def render_detections(hands: dict[str, np.ndarray], *, seed: int = 0, noise_px: float = 3.0,
                       drop: dict[tuple[str, int], np.ndarray] | None = None, drop_rate: float = 0.0,
-                      labels: str = "true", shuffle: bool = True) -> tuple[dict[str, pd.DataFrame], pd.DataFrame]:
+                      labels: str = "true", shuffle: bool = True, cameras: list[Camera] | None = None
+                      ) -> tuple[dict[str, pd.DataFrame], pd.DataFrame]:
     """Synthetic MediaPipe output of known hands.
 
     hands: key "person/side" -> (F, 21, 3) world joints (NaN frames = absent).
@@ -96,7 +106,7 @@ def render_detections(hands: dict[str, np.ndarray], *, seed: int = 0, noise_px: 
     keys = list(hands)
     n_frames = next(iter(hands.values())).shape[0]
     tables, truth = {}, []
-    for c, camera in enumerate(CAMERAS):
+    for c, camera in enumerate(cameras or CAMERAS):
         rows = []
         for f in range(n_frames):
             order = rng.permutation(len(keys)) if shuffle else np.arange(len(keys))
@@ -365,3 +375,52 @@ def test_detection_order_baseline_and_oracle():
     assert len(merged) == len(truth)
     expected = merged["key"].str[0].astype(int) * 2 + (merged["key"].str.split("/").str[1] == "Right")
     assert (merged["hand_id"] == expected).all()
+
+
+def test_ghost_pair_consistent_with_both_views_is_rejected_by_the_tracks():
+    # Hands A and B are placed so that A in camera 1 and B in camera 2 triangulate exactly to one plausible
+    # hand G (A = G pushed along camera 1's rays, B = G pulled along camera 2's rays). While both cameras
+    # see both hands the tracks are established; then camera 1 loses B and camera 2 loses A: the geometric
+    # "ghost" pair (A in camera 1, B in camera 2) must not be formed.
+    n = 50
+    c1, c2 = CAMERAS[0].center, CAMERAS[1].center
+    g_path = np.array([0.0, 50.0, 1300.0]) + wobble(n, 11, amplitude=15.0)
+    ghost = np.array([hand_pose("Right", g_path[f], np.array([1.0, 0.0, 0.2]), 0.4) for f in range(n)])
+    hands = {"0/Right": c1 + 1.12 * (ghost - c1), "1/Left": c2 + 0.88 * (ghost - c2)}
+    late = np.arange(n) >= 20
+    drop = {("0/Right", 1): late, ("1/Left", 0): late}
+    landmarks, truth = render_detections(hands, seed=11, drop=drop, noise_px=2.0)
+    # the ghost really is geometrically consistent: pairing without tracks would accept it
+    lone = {k: v[20:] for k, v in hands.items()}
+    lone_landmarks, _ = render_detections(lone, seed=12, drop={k: v[20:] for k, v in drop.items()}, noise_px=2.0)
+    assert len(associate(lone_landmarks, CAMERAS, PARAMS)) > 0
+    tracks = associate(landmarks, CAMERAS, PARAMS)
+    assert _pairs_consistent(tracks, truth)
+    s = score(tracks, truth)
+    assert s["wrong"] == 0
+
+
+def test_one_camera_without_detections_gives_empty_table():
+    landmarks, _ = render_detections(scene(10, seed=13), seed=13)
+    landmarks["FC2"] = landmarks["FC2"].iloc[:0]
+    out = associate(landmarks, CAMERAS, PARAMS)
+    assert len(out) == 0 and list(out.columns) == ["frame", "camera", "detection", "hand_id", "person", "side"]
+
+
+def test_missing_camera_table_is_named():
+    landmarks, _ = render_detections(scene(5, seed=14), seed=14)
+    del landmarks["FC2"]
+    with pytest.raises(ValueError, match="FC2"):
+        associate(landmarks, CAMERAS, PARAMS)
+
+
+def test_third_camera_joins_the_stereo_hands():
+    cam3 = look_at("FC3", np.array([1300.0, -300.0, 1300.0]), np.array([0.0, 50.0, 1300.0]))
+    cameras = CAMERAS + [cam3]
+    hands = scene(40, seed=15)
+    landmarks, truth = render_detections(hands, seed=15, cameras=cameras)
+    assert (truth["camera"] == "FC3").sum() > 100
+    tracks = associate(landmarks, cameras, PARAMS)
+    s = score(tracks, truth)
+    assert s["wrong"] == 0 and s["coverage"] > 0.95
+    assert (tracks["camera"] == "FC3").sum() >= 0.95 * (truth["camera"] == "FC3").sum()

@@ -229,13 +229,8 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     error = result.reprojection_error_px.reshape(n, N_LANDMARKS)
     with np.errstate(invalid="ignore"):
         n_good = np.sum(error <= params.landmark_gate_px, axis=1)
-        palm = np.nanmedian(np.linalg.norm(points[:, PALM_MCPS] - points[:, :1], axis=-1), axis=1) \
-            if n else np.zeros(0)
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        median_error = np.nanmedian(np.where(np.isfinite(error), error, np.nan), axis=1)
+    palm = nanmedian_last(np.linalg.norm(points[:, PALM_MCPS] - points[:, :1], axis=-1))
+    median_error = nanmedian_last(np.where(np.isfinite(error), error, np.nan))
     admissible = (n_good >= params.min_landmarks) & (palm >= params.min_palm_mm) & (palm <= params.max_palm_mm)
     admissible &= np.isfinite(median_error)
     cost = np.where(admissible, median_error, np.inf)
@@ -246,15 +241,22 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     return StereoCandidates(row_a, row_b, frame, points, cost, side_vote, bounds)
 
 
+def nanmedian_last(x: np.ndarray) -> np.ndarray:
+    """Median over the last axis ignoring NaN (NaN where all are NaN); a fast np.nanmedian(x, axis=-1)."""
+    x = np.sort(x, axis=-1)  # NaN sorts last
+    n = np.sum(~np.isnan(x), axis=-1)
+    lo = np.take_along_axis(x, np.maximum((n - 1) // 2, 0)[..., None], axis=-1)[..., 0]
+    hi = np.take_along_axis(x, np.maximum(n // 2, 0)[..., None], axis=-1)[..., 0]
+    return np.where(n > 0, 0.5 * (lo + hi), np.nan)
+
+
 def _median_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(K, 21, d) x (M, 21, d) -> (K, M) median over landmarks of the Euclidean distance (NaN-aware)."""
     if a.shape[0] == 0 or b.shape[0] == 0:
         return np.full((a.shape[0], b.shape[0]), np.inf)
     d = np.linalg.norm(a[:, None] - b[None], axis=-1)
-    d = np.where(np.isfinite(d), d, np.nan)
-    all_nan = np.isnan(d).all(axis=-1)
-    d[all_nan] = np.inf
-    return np.nanmedian(d, axis=-1)
+    out = nanmedian_last(np.where(np.isfinite(d), d, np.nan))
+    return np.where(np.isnan(out), np.inf, out)
 
 
 def _track_distance(hands: np.ndarray, predicted: np.ndarray, tracks: Sequence[Track], max_slide_mm: float
@@ -273,13 +275,7 @@ def _track_distance(hands: np.ndarray, predicted: np.ndarray, tracks: Sequence[T
     along = np.clip(np.nan_to_num(np.sum(delta * rays[None], axis=-1)), -slack, slack)  # (Q, K)
     shifted = predicted[None] + along[..., None, None] * rays[None, :, None, :]  # (Q, K, 21, 3)
     d = np.linalg.norm(hands[:, None] - shifted, axis=-1)
-    d = np.where(np.isfinite(d), d, np.nan)
-    with np.errstate(invalid="ignore"):
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            out = np.nanmedian(d, axis=-1)
+    out = nanmedian_last(np.where(np.isfinite(d), d, np.nan))
     return np.where(np.isfinite(out), out, np.inf)
 
 

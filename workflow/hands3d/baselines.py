@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import linear_sum_assignment
 
-from hands3d.association import empty_tracks, load_views
+from hands3d.association import empty_tracks, load_views, nanmedian_last
 from hands3d.camera import Camera
 from hands3d.projection import project
 
@@ -90,7 +90,7 @@ def associate_oracle(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Ca
                 continue
             d = np.linalg.norm(view.pixels[det_rows][:, None] - projected[hands][None], axis=-1)
             with np.errstate(invalid="ignore"):
-                cost = np.nanmedian(np.where(np.isfinite(d), d, np.nan), axis=-1)
+                cost = nanmedian_last(np.where(np.isfinite(d), d, np.nan))
             cost = np.where(np.isfinite(cost), cost, 1e9)
             for i, j in zip(*linear_sum_assignment(cost)):
                 if cost[i, j] < match_px:
