@@ -183,7 +183,11 @@ class Lighting:
 
 
 class Rasterizer:
-    """Z-buffered ray casting of ``Solids`` onto the canvas of one ``LensWarp``."""
+    """Z-buffered ray casting of ``Solids`` onto the canvas of one ``LensWarp``.
+
+    Shading: wrapped Lambert from one directional light, ambient term, a slight darkening towards
+    grazing view angles and a Blinn-Phong highlight whose strength is the 4th colour entry.
+    """
 
     def __init__(self, warp: LensWarp, background_bgr: np.ndarray, background_depth_mm: np.ndarray,
                  lighting: Lighting) -> None:
@@ -197,101 +201,102 @@ class Rasterizer:
         self.lighting = lighting
         L = np.asarray(lighting.to_light, dtype=np.float64)
         self._L = (L / np.linalg.norm(L)).astype(np.float32)
+        self._rdl = warp.rays @ self._L  # (Hc, Wc) ray . light
+        # half-resolution level (every other canvas pixel) for large, smooth solids
+        self._rays2 = np.ascontiguousarray(warp.rays[::2, ::2])
+        self._rdl2 = np.ascontiguousarray(self._rdl[::2, ::2])
+        self._bg2 = np.ascontiguousarray(self.background[::2, ::2])
+        self._bgz2 = np.ascontiguousarray(self.background_depth[::2, ::2])
 
-    def _shade(self, rd: np.ndarray, n: np.ndarray, col: np.ndarray) -> np.ndarray:
-        """(k, 3) rays, (k, 3) unit normals, (4,) albedo BGR + specular -> (k, 3) BGR 0-255."""
+    def _shade(self, nl: np.ndarray, nv: np.ndarray, rdl: np.ndarray, col: np.ndarray) -> np.ndarray:
+        """Per-pixel n.L, n.V (V = -ray), ray.L (k,) and albedo BGR + specular (4,) -> (k, 3) BGR 0-255."""
         lt = self.lighting
-        L = self._L
-        ndl = n[..., 0] * L[0] + n[..., 1] * L[1] + n[..., 2] * L[2]
-        lam = np.clip((ndl + lt.wrap) / (1.0 + lt.wrap), 0.0, 1.0)
-        # Blinn-Phong highlight, half vector between the light and the viewer (-rd)
-        hx, hy, hz = L[0] - rd[..., 0], L[1] - rd[..., 1], L[2] - rd[..., 2]
-        hn = np.sqrt(hx * hx + hy * hy + hz * hz) + 1e-6
-        ndh = np.clip((n[..., 0] * hx + n[..., 1] * hy + n[..., 2] * hz) / hn, 0.0, 1.0)
-        spec = col[3] * ndh ** lt.shininess
-        # rim darkening towards grazing angles helps the silhouette read as a rounded body
-        ndv = np.clip(-(n[..., 0] * rd[..., 0] + n[..., 1] * rd[..., 1] + n[..., 2] * rd[..., 2]), 0.0, 1.0)
-        shade = (lt.ambient + lt.diffuse * lam) * (0.82 + 0.18 * ndv)
-        return 255.0 * (shade[..., None] * col[:3] + spec[..., None])
+        lam = np.clip((nl + lt.wrap) * (1.0 / (1.0 + lt.wrap)), 0.0, 1.0)
+        # half vector H = (L + V) / |L + V|, |L + V|^2 = 2 - 2 ray.L
+        ndh = np.clip((nl + nv) / np.sqrt(np.maximum(2.0 - 2.0 * rdl, 1e-6)), 0.0, 1.0)
+        shade = (lt.ambient + lt.diffuse * lam) * (0.82 + 0.18 * np.clip(nv, 0.0, 1.0))
+        out = (255.0 * shade)[:, None] * col[:3]
+        if col[3] > 0:
+            out += (255.0 * col[3] * ndh ** lt.shininess)[:, None]
+        return out
 
-    def _write(self, img: np.ndarray, zbuf: np.ndarray, box: np.ndarray, t: np.ndarray, rd: np.ndarray,
-               normals, col: np.ndarray) -> None:
-        """Z-test ray distances ``t`` (h, w) of one primitive's box; shade only the visible pixels.
+    def render(self, solids: Solids, coarse: Solids | None = None) -> np.ndarray:
+        """Canvas image (Hc, Wc, 3) float32 BGR 0-255 of the solids over the background.
 
-        normals(hit) -> (k, 3) unit normals of the pixels selected by the boolean mask ``hit``.
+        coarse: large smooth solids (sleeves) rendered at half resolution and upsampled first;
+        ``solids`` are then z-buffered against them at full resolution.
         """
-        x0, y0, x1, y1 = box
-        zb = zbuf[y0:y1, x0:x1]
-        hit = t < zb
-        if not hit.any():
-            return
-        n = normals(hit)
-        zb[hit] = t[hit]
-        img[y0:y1, x0:x1][hit] = self._shade(rd[hit], n, col)
-
-    def render(self, solids: Solids) -> np.ndarray:
-        """Canvas image (Hc, Wc, 3) float32 BGR 0-255 of the solids over the background."""
         img = self.background.copy()
         zbuf = self.background_depth.copy()
+        if coarse is not None:
+            img2 = self._bg2.copy()
+            z2 = self._bgz2.copy()
+            self.draw(img2, z2, coarse, level=1)
+            covered = z2 < self._bgz2
+            if covered.any():
+                hc, wc = zbuf.shape
+                up = np.repeat(np.repeat(covered, 2, axis=0), 2, axis=1)[:hc, :wc]
+                z_up = np.repeat(np.repeat(z2, 2, axis=0), 2, axis=1)[:hc, :wc]
+                col_up = cv2.resize(img2, (2 * img2.shape[1], 2 * img2.shape[0]),
+                                    interpolation=cv2.INTER_LINEAR)[:hc, :wc]
+                np.copyto(zbuf, z_up, where=up)
+                np.copyto(img, col_up, where=up[..., None])
         self.draw(img, zbuf, solids)
         return img
 
-    def draw(self, img: np.ndarray, zbuf: np.ndarray, solids: Solids) -> None:
+    def draw(self, img: np.ndarray, zbuf: np.ndarray, solids: Solids, level: int = 0) -> None:
         """Z-buffer ``solids`` into ``img`` (Hc, Wc, 3) and ``zbuf`` (Hc, Wc) in place.
+
+        level 1 draws on the half-resolution canvas (every other pixel of the full canvas).
 
         Primitives are drawn front to back (nearest first), so hidden pixels are rarely shaded.
         Long tapered capsules are split into shorter ones (exactly the same solid) to tighten boxes.
         """
-        rays = self.warp.rays
-        items: list[tuple[float, int, object, np.ndarray, np.ndarray]] = []  # (zmin, order, geom, box, col)
+        L = self._L
+        items: list[tuple[float, int, object, np.ndarray, np.ndarray]] = []  # (zmin, order, prim, box, col)
         if solids.sphere_c:
             c = np.asarray(solids.sphere_c, dtype=np.float64)
             r = np.asarray(solids.sphere_r, dtype=np.float64)
             cols = np.asarray(solids.sphere_col, dtype=np.float32)
             boxes = _boxes(self.warp, c[:, None, :] + r[:, None, None] * _CUBE[None])
             for i in range(len(c)):
-                items.append((c[i, 2] - r[i], len(items), ("sphere", c[i], r[i]), boxes[i], cols[i]))
+                items.append((c[i, 2] - r[i], len(items), Sphere(c[i], r[i], L), boxes[i], cols[i]))
         if solids.cone_a:
-            pa, pb, ra, rb = _split_cones(np.asarray(solids.cone_a, dtype=np.float64),
-                                          np.asarray(solids.cone_b, dtype=np.float64),
-                                          np.asarray(solids.cone_ra, dtype=np.float64),
-                                          np.asarray(solids.cone_rb, dtype=np.float64),
-                                          np.asarray(solids.cone_col, dtype=np.float32))
-            cols = ra[1]
-            ra, rb = ra[0], rb
+            pa, pb, ra, rb, cols = _split_cones(np.asarray(solids.cone_a, dtype=np.float64),
+                                                np.asarray(solids.cone_b, dtype=np.float64),
+                                                np.asarray(solids.cone_ra, dtype=np.float64),
+                                                np.asarray(solids.cone_rb, dtype=np.float64),
+                                                np.asarray(solids.cone_col, dtype=np.float32))
             corners = np.concatenate([pa[:, None] + ra[:, None, None] * _CUBE[None],
                                       pb[:, None] + rb[:, None, None] * _CUBE[None]], axis=1)
             boxes = _boxes(self.warp, corners)
             zmin = np.minimum(pa[:, 2] - ra, pb[:, 2] - rb)
             for i in range(len(pa)):
-                items.append((zmin[i], len(items), ("cone", pa[i], pb[i], ra[i], rb[i]), boxes[i], cols[i]))
+                items.append((zmin[i], len(items), RoundCone(pa[i], pb[i], ra[i], rb[i], L), boxes[i], cols[i]))
         if solids.ell_c:
             c = np.asarray(solids.ell_c, dtype=np.float64)
             A = np.asarray(solids.ell_axes, dtype=np.float64)
             cols = np.asarray(solids.ell_col, dtype=np.float32)
             boxes = _boxes(self.warp, c[:, None, :] + np.einsum("nij,mj->nmi", A, _CUBE))
             for i in range(len(c)):
-                items.append((c[i, 2] - np.linalg.norm(A[i], axis=0).max(), len(items), ("ellipsoid", c[i], A[i]),
+                items.append((c[i, 2] - np.linalg.norm(A[i], axis=0).max(), len(items), Ellipsoid(c[i], A[i], L),
                               boxes[i], cols[i]))
         items.sort(key=lambda it: (it[0], it[1]))
-        for _, _, geom, box, col in items:
-            x0, y0, x1, y1 = box
+        rays, rdl = (self.warp.rays, self._rdl) if level == 0 else (self._rays2, self._rdl2)
+        for _, _, prim, box, col in items:
+            x0, y0, x1, y1 = box if level == 0 else (box[0] // 2, box[1] // 2, (box[2] + 1) // 2, (box[3] + 1) // 2)
             if x1 <= x0 or y1 <= y0:
                 continue
             rd = rays[y0:y1, x0:x1]
-            kind = geom[0]
-            if kind == "sphere":
-                ci, ri = geom[1].astype(np.float32), np.float32(geom[2])
-                t = intersect_sphere(rd, ci, ri)
-                self._write(img, zbuf, box, t, rd, lambda hit: (t[hit][:, None] * rd[hit] - ci) / ri, col)
-            elif kind == "cone":
-                cone = RoundCone(*geom[1:])
-                t = cone.intersect(rd)
-                self._write(img, zbuf, box, t, rd, lambda hit: cone.normals(rd[hit], t[hit]), col)
-            else:
-                ell = Ellipsoid(geom[1], geom[2])
-                t = ell.intersect(rd)
-                self._write(img, zbuf, box, t, rd, lambda hit: ell.normals(rd[hit], t[hit]), col)
+            t = prim.intersect(rd)
+            zb = zbuf[y0:y1, x0:x1]
+            hit = t < zb
+            if not hit.any():
+                continue
+            rl = rdl[y0:y1, x0:x1]
+            nl, nv = prim.shading_terms(rd, rl, hit)
+            zb[hit] = t[hit]
+            img[y0:y1, x0:x1][hit] = self._shade(nl, nv, rl[hit], col)
 
     def finish(self, canvas: np.ndarray, noise: np.ndarray | None = None, blur_sigma: float = 0.7) -> np.ndarray:
         """Canvas -> distorted output image (H, W, 3) uint8: remap, optical blur, sensor noise.
@@ -307,63 +312,86 @@ class Rasterizer:
         return out
 
 
-def intersect_sphere(rd: np.ndarray, c: np.ndarray, r: float) -> np.ndarray:
-    """Ray distance (...,) from the origin along unit ``rd`` (..., 3) to a sphere; inf where missed."""
-    c = np.asarray(c, dtype=np.float32)
-    b = rd @ c
-    h = b * b - np.float32(float(c @ c) - r * r)
-    with np.errstate(invalid="ignore"):
-        return np.where(h >= 0, b - np.sqrt(h), np.float32(np.inf))
-
-
 def _split_cones(pa, pb, ra, rb, cols, max_len_mm: float = 90.0):
     """Split round cones longer than ``max_len_mm`` into equal pieces (the union is the same solid).
 
-    Returns pa (N, 3), pb (N, 3), (ra (N,), cols (N, 4)), rb (N,).
+    The round cone is the union of the spheres interpolated linearly between its end spheres, so
+    consecutive pieces cover it exactly. Returns pa, pb (N, 3), ra, rb (N,), cols (N, 4).
     """
     length = np.linalg.norm(pb - pa, axis=-1)
     pieces = np.maximum(1, np.ceil(length / max_len_mm)).astype(int)
     idx = np.repeat(np.arange(len(pa)), pieces)
     k = np.concatenate([np.arange(p) for p in pieces])
     n = pieces[idx]
-    s0, s1 = (k / n)[:, None], ((k + 1) / n)[:, None]
-    out_a = pa[idx] + s0 * (pb[idx] - pa[idx])
-    out_b = pa[idx] + s1 * (pb[idx] - pa[idx])
-    out_ra = ra[idx] + s0[:, 0] * (rb[idx] - ra[idx])
-    out_rb = ra[idx] + s1[:, 0] * (rb[idx] - ra[idx])
-    return out_a, out_b, (out_ra, cols[idx]), out_rb
+    s0, s1 = k / n, (k + 1) / n
+    d = pb[idx] - pa[idx]
+    return (pa[idx] + s0[:, None] * d, pa[idx] + s1[:, None] * d,
+            ra[idx] + s0 * (rb[idx] - ra[idx]), ra[idx] + s1 * (rb[idx] - ra[idx]), cols[idx])
+
+
+_INF = np.float32(np.inf)
+
+
+class Sphere:
+    """Sphere (camera frame, mm); rays start at the origin."""
+
+    def __init__(self, c: np.ndarray, r: float, L: np.ndarray) -> None:
+        self.c = np.asarray(c, dtype=np.float32)
+        self.r = float(r)
+        self.cL = float(self.c @ L)
+
+    def intersect(self, rd: np.ndarray) -> np.ndarray:
+        """Ray distance (...,) along unit rays ``rd`` (..., 3); NaN where missed."""
+        self._b = b = rd @ self.c
+        h = b * b - np.float32(float(self.c @ self.c) - self.r * self.r)
+        with np.errstate(invalid="ignore"):
+            self._t = b - np.sqrt(h)
+        return self._t
+
+    def shading_terms(self, rd: np.ndarray, rdl: np.ndarray, hit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """n.L and n.V (k,) at the pixels ``hit`` of the last ``intersect``."""
+        t, b = self._t[hit], self._b[hit]
+        inv = 1.0 / self.r
+        return (t * rdl[hit] - self.cL) * inv, (b - t) * inv
 
 
 class Ellipsoid:
     """Ellipsoid with centre c (3,) and axes A (3, 3) (semi-axis vectors as columns), camera frame."""
 
-    def __init__(self, c: np.ndarray, A: np.ndarray) -> None:
+    def __init__(self, c: np.ndarray, A: np.ndarray, L: np.ndarray) -> None:
         self.Ainv = np.linalg.inv(np.asarray(A, dtype=np.float64)).astype(np.float32)
         self.cl = self.Ainv @ np.asarray(c, dtype=np.float32)
+        self.L = L
 
     def intersect(self, rd: np.ndarray) -> np.ndarray:
-        """Ray distance (...,) along unit rays ``rd`` (..., 3); inf where missed."""
-        dl = rd @ self.Ainv.T
+        """Ray distance (...,) along unit rays ``rd`` (..., 3); NaN where missed."""
+        self._dl = dl = rd @ self.Ainv.T
         a = np.einsum("...i,...i->...", dl, dl)
         b = dl @ self.cl
         h = b * b - a * np.float32(float(self.cl @ self.cl) - 1.0)
         with np.errstate(invalid="ignore"):
-            return np.where(h >= 0, (b - np.sqrt(h)) / a, np.float32(np.inf))
+            self._t = (b - np.sqrt(h)) / a
+        return self._t
 
-    def normals(self, rd: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Unit outward normals (k, 3) at hits ``t`` (k,) of unit rays ``rd`` (k, 3)."""
-        q = t[:, None] * (rd @ self.Ainv.T) - self.cl
+    def normals(self, hit: np.ndarray) -> np.ndarray:
+        """Unit outward normals (k, 3) at the pixels ``hit`` of the last ``intersect``."""
+        q = self._t[hit][:, None] * self._dl[hit] - self.cl
         n = q @ self.Ainv
         return n / (np.linalg.norm(n, axis=-1, keepdims=True) + 1e-12)
+
+    def shading_terms(self, rd: np.ndarray, rdl: np.ndarray, hit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = self.normals(hit)
+        return n @ self.L, -np.einsum("ki,ki->k", n, rd[hit])
 
 
 class RoundCone:
     """Tapered capsule: convex hull of sphere (pa, ra) and sphere (pb, rb), camera frame (mm).
 
-    Closed-form ray intersection for rays from the origin, after I. Quilez's round-cone formula.
+    Closed-form ray intersection for rays from the origin, after I. Quilez's round-cone formula;
+    the shading terms come from per-pixel scalars only (no per-pixel normal vectors).
     """
 
-    def __init__(self, pa: np.ndarray, pb: np.ndarray, ra: float, rb: float) -> None:
+    def __init__(self, pa: np.ndarray, pb: np.ndarray, ra: float, rb: float, L: np.ndarray | None = None) -> None:
         pa = np.asarray(pa, dtype=np.float64)
         pb = np.asarray(pb, dtype=np.float64)
         if ra < rb:  # larger sphere first
@@ -379,50 +407,61 @@ class RoundCone:
         self.ba32 = ba.astype(np.float32)
         self.pa32 = pa.astype(np.float32)
         self.pb32 = pb.astype(np.float32)
+        L = np.zeros(3) if L is None else np.asarray(L, dtype=np.float64)
+        self.paL, self.pbL, self.baL = float(pa @ L), float(pb @ L), float(ba @ L)
 
     def intersect(self, rd: np.ndarray) -> np.ndarray:
-        """Ray distance (...,) along unit rays ``rd`` (..., 3); inf where missed."""
+        """Ray distance (...,) along unit rays ``rd`` (..., 3); NaN where missed."""
         ra, rb, rr, d2, m0, m1, m5, m7 = self.ra, self.rb, self.rr, self.d2, self.m0, self.m1, self.m5, self.m7
-        m3 = -(rd @ self.pa32)           # rd . oa
-        inf = np.float32(np.inf)
-        if d2 <= 1e-6:  # one sphere contains the other
-            h1 = m3 * m3 - np.float32(m5 - ra * ra)
-            with np.errstate(invalid="ignore"):
-                return np.where(h1 > 0, -m3 - np.sqrt(h1), inf)
-        m2 = rd @ self.ba32
-        m6 = -(rd @ self.pb32)           # rd . ob
-        k2 = np.float32(d2) - m2 * m2
-        k1 = np.float32(d2) * m3 + m2 * np.float32(-m1 + rr * ra)
-        k0 = d2 * m5 - m1 * m1 + 2.0 * m1 * rr * ra - m0 * ra * ra
-        h = k1 * k1 - np.float32(k0) * k2
         with np.errstate(invalid="ignore", divide="ignore"):
-            sq = np.sqrt(h)
-            tb = (-sq - k1) / k2
-            y = np.float32(m1 - ra * rr) + tb * m2
+            self._m3 = m3 = rd @ -self.pa32               # rd . oa
+            if d2 <= 1e-6:  # one sphere contains the other
+                self._t = -m3 - np.sqrt(m3 * m3 - np.float32(m5 - ra * ra))
+                self._region = np.ones(rd.shape[:-1], dtype=np.int8)
+                return self._t
+            self._m2 = m2 = rd @ self.ba32
+            self._m6 = m6 = m3 - m2                       # rd . ob
+            k2 = np.float32(d2) - m2 * m2
+            k1 = np.float32(d2) * m3
+            k1 += m2 * np.float32(-m1 + rr * ra)
+            k0 = np.float32(d2 * m5 - m1 * m1 + 2.0 * m1 * rr * ra - m0 * ra * ra)
+            h = k1 * k1
+            h -= k0 * k2
+            # a ray that misses the cone's infinite surface misses both spheres too: NaN propagates
+            tb = -np.sqrt(h)
+            tb -= k1
+            tb /= k2
+            self._y = y = tb * m2
+            y += np.float32(m1 - ra * rr)
             body = (y > 0) & (y < d2)
-            h1 = m3 * m3 - np.float32(m5 - ra * ra)
-            h2 = m6 * m6 - np.float32(m7 - rb * rb)
-            t1 = np.where(h1 > 0, -m3 - np.sqrt(h1), inf)
-            t2 = np.where(h2 > 0, -m6 - np.sqrt(h2), inf)
-            caps = np.minimum(t1, t2)
-            t = np.where(body, tb, caps)
-            t = np.where(h >= 0, t, inf)
-        return t
+            t1 = -m3 - np.sqrt(m3 * m3 - np.float32(m5 - ra * ra))
+            t2 = -m6 - np.sqrt(m6 * m6 - np.float32(m7 - rb * rb))
+            capb = ~(t1 <= t2) & (t2 == t2)
+            caps = np.where(capb, t2, t1)
+            self._t = np.where(body, tb, caps)
+        # 0 body, 1 sphere a, 2 sphere b
+        self._region = np.where(body, 0, np.where(capb, 2, 1)).astype(np.int8)
+        return self._t
 
-    def normals(self, rd: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Unit outward normals (k, 3) at the hits ``t`` (k,) of unit rays ``rd`` (k, 3)."""
-        p = t[:, None] * rd
-        # the surface point's sphere of tangency: centre on the axis at parameter s
-        ba = self.ba32
-        ap = p - self.pa32
-        L = np.sqrt(self.m0)
-        u = ap @ ba / L                                  # along the axis from pa
-        v = np.linalg.norm(ap - u[:, None] * (ba / L), axis=-1)  # distance from the axis
-        # tangent spheres: centre at c(s) = pa + s*ba/L; the normal makes angle with sin = rr/L
-        sin_a = self.rr / L
-        cos_a = np.sqrt(max(1.0 - sin_a * sin_a, 0.0))
-        s = u - v * sin_a / max(cos_a, 1e-9)
-        s = np.clip(s, 0.0, L)
-        centre = self.pa32 + s[:, None] * (ba / L)
-        n = p - centre
-        return n / (np.linalg.norm(n, axis=-1, keepdims=True) + 1e-12)
+    def shading_terms(self, rd: np.ndarray, rdl: np.ndarray, hit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """n.L and n.V (k,) at the pixels ``hit`` of the last ``intersect``."""
+        t = self._t[hit]
+        region = self._region[hit]
+        m3 = self._m3[hit]
+        rl = rdl[hit]
+        nl = (t * rl - self.paL) * (1.0 / self.ra)
+        nv = -(t + m3) * (1.0 / self.ra)
+        if self.d2 <= 1e-6:
+            return nl, nv
+        m2, m6, y = self._m2[hit], self._m6[hit], self._y[hit]
+        d2 = np.float32(self.d2)
+        # body normal (unnormalised): d2 (P - pa) - ba y, with P = t rd
+        bl = d2 * (t * rl - self.paL) - self.baL * y
+        bv = d2 * (t + m3) - m2 * y
+        bn2 = d2 * d2 * (t * t + 2 * t * m3 + self.m5) - 2 * d2 * y * (t * m2 + self.m1) + y * y * self.m0
+        inv = 1.0 / np.sqrt(np.maximum(bn2, 1e-12))
+        body = region == 0
+        capb = region == 2
+        nl = np.where(body, bl * inv, np.where(capb, (t * rl - self.pbL) * (1.0 / self.rb), nl))
+        nv = np.where(body, -bv * inv, np.where(capb, -(t + m6) * (1.0 / self.rb), nv))
+        return nl, nv

@@ -10,19 +10,20 @@ Right at +Y and its Left at -Y. So person 0 Right faces person 1 Left across the
 two persons' same-side hands sit diagonally opposite.
 
 Events over a session (timing as fractions of the session, so they scale with n_frames):
-- reach  (0.06-0.36): person 0's Right hand reaches across to the partner's side, palm up, and meets
+- reach  (0.04-0.32): person 0's Right hand reaches across to the partner's side, palm up, and meets
   person 1's Left hand (a handover), then goes back.
-- leave  (0.38-0.62): person 1's Right hand moves far aside and up, out of the view of the second
-  camera while the first camera still sees it, then returns.
-- meet   (0.62-0.84): the two Left hands meet near the table centre; seen from the second camera one
+- leave  (0.34-0.56): person 1 drops its Right hand beside the table edge, out of the view of the
+  second camera while the first camera still sees it, then brings it back.
+- meet   (0.56-0.78): the two Left hands meet near the table centre; seen from the second camera one
   occludes the other.
-- cross  (0.84-0.99): person 0 crosses its hands (Left over Right), so their image tracks cross.
+- cross  (0.80-1.00): person 0 crosses its hands (Left over Right), so their image tracks cross.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from hands3d.camera import Camera
@@ -51,10 +52,10 @@ HAND_ANCHOR_Z_MM = 150.0     # resting wrist height above the table
 
 #: event windows as fractions of the session
 EVENTS: dict[str, tuple[float, float]] = {
-    "reach": (0.06, 0.36),
-    "leave": (0.38, 0.62),
-    "meet": (0.62, 0.84),
-    "cross": (0.84, 0.99),
+    "reach": (0.04, 0.32),
+    "leave": (0.34, 0.56),
+    "meet": (0.56, 0.78),
+    "cross": (0.80, 1.0),
 }
 
 
@@ -153,7 +154,7 @@ def make_appearance(rng: np.random.Generator) -> Appearance:
 # motion
 
 
-def _smooth_window(t: np.ndarray, start: float, stop: float, ramp: float = 0.35) -> np.ndarray:
+def _smooth_window(t: np.ndarray, start: float, stop: float, ramp: float = 0.4) -> np.ndarray:
     """Weight 0..1: smooth rise over the first ``ramp`` of [start, stop], hold, smooth fall."""
     length = max(stop - start, 1e-9)
     r = ramp * length
@@ -308,12 +309,18 @@ def make_motion(rng: np.random.Generator, n_frames: int, fps: float) -> SceneMot
     blend((0, "Right"), "pitch", np.radians(8.0), wr)
     blend((1, "Left"), "wrist", np.array([215.0, -130.0, 235.0]), wr)
     blend((1, "Left"), "roll", np.radians(-5.0), wr)
-    # leave: person 1 Right far aside and up (out of the second camera, still in the first)
-    blend((1, "Right"), "wrist", np.array([600.0, 560.0, 330.0]), w["leave"])
+    # leave: person 1 drops its Right hand beside the table edge (out of the second camera's view,
+    # still in the first's)
+    blend((1, "Right"), "wrist", np.array([595.0, 270.0, 45.0]), w["leave"])
+    blend((1, "Right"), "pitch", np.radians(-20.0), w["leave"])
     # meet: both Left hands near the table centre, offset along camera 2's line of sight
     d2 = np.array([-np.sqrt(0.5), np.sqrt(0.5), 0.0])
-    blend((0, "Left"), "wrist", np.array([0.0, 0.0, 175.0]) + 95.0 * d2, w["meet"])
-    blend((1, "Left"), "wrist", np.array([0.0, 0.0, 135.0]) - 95.0 * d2, w["meet"])
+    # (palm centres about 60 mm ahead of the wrists, along +X for person 0 and -X for person 1;
+    # the nearer hand is higher by about depth offset * tan(elevation) so it covers the other)
+    for key, height, sign in (((0, "Left"), 115.0, 1.0), ((1, "Left"), 205.0, -1.0)):
+        blend(key, "wrist", np.array([-sign * 60.0, 0.0, height]) + sign * 65.0 * d2, w["meet"])
+        for angle in ("roll", "pitch", "yaw"):
+            blend(key, angle, 0.0, w["meet"])
     # cross: person 0 crosses its hands, Left above Right
     blend((0, "Left"), "wrist", np.array([-250.0, -110.0, 240.0]), w["cross"])
     blend((0, "Right"), "wrist", np.array([-240.0, 120.0, 140.0]), w["cross"])
@@ -350,9 +357,34 @@ def make_motion(rng: np.random.Generator, n_frames: int, fps: float) -> SceneMot
 # room
 
 
-TABLE_HALF_MM = (820.0, 520.0)
+TABLE_HALF_MM = (500.0, 560.0)
 ROOM_HALF_MM = 1750.0
 FLOOR_Z_MM = -740.0
+
+
+def _room_hits(d: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Nearest room surface along scene-frame rays ``d`` (..., 3) from ``origin``.
+
+    Returns ray distance (...,) mm, surface index (...,) (0 table, 1 floor, 2/4 walls at +-X,
+    3/5 walls at +-Y) and the scene point (..., 3).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_tab = -origin[2] / d[..., 2]
+        p = origin + t_tab[..., None] * d
+        on_table = (t_tab > 0) & (np.abs(p[..., 0]) < TABLE_HALF_MM[0]) & (np.abs(p[..., 1]) < TABLE_HALF_MM[1])
+        cands = np.stack([
+            np.where(on_table, t_tab, np.inf),
+            (FLOOR_Z_MM - origin[2]) / d[..., 2],
+            (ROOM_HALF_MM - origin[0]) / d[..., 0],
+            (ROOM_HALF_MM - origin[1]) / d[..., 1],
+            (-ROOM_HALF_MM - origin[0]) / d[..., 0],
+            (-ROOM_HALF_MM - origin[1]) / d[..., 1],
+        ])
+    cands = np.where(np.isfinite(cands) & (cands > 0), cands, np.inf)
+    which = np.argmin(cands, axis=0)
+    depth = np.take_along_axis(cands, which[None], axis=0)[0]
+    p = origin + np.where(np.isfinite(depth), depth, 1e5)[..., None] * d
+    return depth, which, p
 
 
 def render_room(rays_cam: np.ndarray, R: np.ndarray, T: np.ndarray, appearance: Appearance,
@@ -360,53 +392,35 @@ def render_room(rays_cam: np.ndarray, R: np.ndarray, T: np.ndarray, appearance: 
     """Background of one camera: table top, floor and two walls, softly lit and lightly textured.
 
     rays_cam: (H, W, 3) unit rays in the camera frame; (R, T) scene -> camera.
-    Returns colour (H, W, 3) float32 BGR 0-255 and ray distance (H, W) float32 mm.
+    Returns colour (H, W, 3) float32 BGR 0-255 and ray distance (H, W) float32 mm. The smooth
+    colour is computed at half resolution and upsampled; the depth is exact per pixel.
     """
     h, w = rays_cam.shape[:2]
     origin = -R.T @ T
-    d = rays_cam.astype(np.float64) @ R  # scene-frame ray directions
-    depth = np.full((h, w), np.inf)
-    colour = np.zeros((h, w, 3))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # table top z = 0 inside its rectangle
-        t_tab = -origin[2] / d[..., 2]
-        p = origin + t_tab[..., None] * d
-        on_table = (t_tab > 0) & (np.abs(p[..., 0]) < TABLE_HALF_MM[0]) & (np.abs(p[..., 1]) < TABLE_HALF_MM[1])
-        t_floor = (FLOOR_Z_MM - origin[2]) / d[..., 2]
-        t_wx = (ROOM_HALF_MM - origin[0]) / d[..., 0]
-        t_wy = (ROOM_HALF_MM - origin[1]) / d[..., 1]
-        t_wnx = (-ROOM_HALF_MM - origin[0]) / d[..., 0]
-        t_wny = (-ROOM_HALF_MM - origin[1]) / d[..., 1]
-    cands = [np.where(on_table, t_tab, np.inf), t_floor, t_wx, t_wy, t_wnx, t_wny]
-    cands = [np.where(np.isfinite(c) & (c > 0), c, np.inf) for c in cands]
-    which = np.argmin(np.stack(cands), axis=0)
-    depth = np.min(np.stack(cands), axis=0)
-    p = origin + np.where(np.isfinite(depth), depth, 1e5)[..., None] * d
+    depth, _, _ = _room_hits(rays_cam @ R.astype(np.float32), origin.astype(np.float32))
+    d2 = rays_cam[::2, ::2].astype(np.float64) @ R
+    _, which, p = _room_hits(d2, origin)
 
-    # procedural textures: low-frequency blotches plus fine grain
     def blotch(u, v, scale):
         phase = rng.uniform(0, 2 * np.pi, 4)
         return (np.sin(u / scale + phase[0]) * np.sin(v / (1.3 * scale) + phase[1])
                 + 0.5 * np.sin((u + v) / (0.6 * scale) + phase[2]) + 0.3 * np.sin((u - 2 * v) / (0.35 * scale) + phase[3]))
 
-    grain = rng.normal(0.0, 1.0, (h, w))
-    grain = 0.5 * grain + 0.5 * np.roll(grain, 1, axis=1)
-    # table: laminate with faint long streaks along X, darker towards its edges
-    tex = 0.035 * blotch(p[..., 0], p[..., 1], 140.0) + 0.02 * np.sin(p[..., 1] / 7.0 + 0.3 * np.sin(p[..., 0] / 90.0))
-    edge = np.clip(1.0 - 0.25 * (np.abs(p[..., 0]) / TABLE_HALF_MM[0]) ** 4, 0.7, 1.0)
+    # table: laminate with faint streaks along X, darker towards its edges, lit in the middle
+    tex = 0.035 * blotch(p[..., 0], p[..., 1], 140.0) + 0.008 * np.sin(p[..., 1] / 3.0 + 0.3 * np.sin(p[..., 0] / 90.0))
+    edge = np.clip(1.0 - 0.2 * (np.abs(p[..., 0]) / TABLE_HALF_MM[0]) ** 4, 0.7, 1.0)
     light_pool = 0.9 + 0.12 * np.exp(-(p[..., 0] ** 2 + p[..., 1] ** 2) / (2 * 600.0 ** 2))
-    table_col = appearance.table[None, None, :] * ((1 + tex) * edge * light_pool)[..., None]
-    wall_tex = 1.0 + 0.02 * blotch(p[..., 0] + p[..., 1], p[..., 2], 300.0)
-    wall_shade = np.clip(0.85 + 0.15 * (p[..., 2] - FLOOR_Z_MM) / 2000.0, 0.7, 1.05)
-    wallx = appearance.walls[0][None, None, :] * (wall_tex * wall_shade)[..., None]
-    wally = appearance.walls[1][None, None, :] * (wall_tex * wall_shade)[..., None]
-    floor_col = appearance.floor[None, None, :] * (1.0 + 0.05 * blotch(p[..., 0], p[..., 1], 200.0))[..., None]
-    colour[:] = floor_col
-    colour[(which == 2) | (which == 4)] = wallx[(which == 2) | (which == 4)]
-    colour[(which == 3) | (which == 5)] = wally[(which == 3) | (which == 5)]
-    colour[which == 0] = table_col[which == 0]
-    colour = colour * (1.0 + 0.012 * grain[..., None])
-    return (np.clip(colour, 0, 1) * 255.0).astype(np.float32), depth.astype(np.float32)
+    wall_tex = (1.0 + 0.02 * blotch(p[..., 0] + p[..., 1], p[..., 2], 300.0)) * \
+        np.clip(0.85 + 0.15 * (p[..., 2] - FLOOR_Z_MM) / 2000.0, 0.7, 1.05)
+    floor_tex = 1.0 + 0.05 * blotch(p[..., 0], p[..., 1], 200.0)
+    albedo = np.stack([appearance.table, appearance.floor, appearance.walls[0], appearance.walls[1],
+                       appearance.walls[0], appearance.walls[1]])[which]
+    factor = np.where(which == 0, (1 + tex) * edge * light_pool, np.where(which == 1, floor_tex, wall_tex))
+    colour = (albedo * factor[..., None] * 255.0).astype(np.float32)
+    colour = cv2.resize(colour, (2 * colour.shape[1], 2 * colour.shape[0]), interpolation=cv2.INTER_LINEAR)[:h, :w]
+    grain = rng.normal(0.0, 1.0, (h, w)).astype(np.float32)
+    colour *= (1.0 + 0.012 * grain)[..., None]
+    return np.clip(colour, 0, 255), depth.astype(np.float32)
 
 
 def arm_solids(motion: SceneMotion, frame: int, appearance: Appearance) -> "Solids":

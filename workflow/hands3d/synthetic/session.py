@@ -69,9 +69,13 @@ class SessionRenderer:
     def cameras(self) -> tuple[Camera, ...]:
         return self.rig.cameras
 
+    def arm_solids(self, frame: int) -> Solids:
+        """Sleeved arms at ``frame``, scene frame (rendered at half resolution)."""
+        return arm_solids(self.motion, frame, self.appearance)
+
     def solids(self, frame: int) -> Solids:
-        """Every solid of the scene at ``frame``, scene frame."""
-        solids = arm_solids(self.motion, frame, self.appearance)
+        """The hands at ``frame``, scene frame."""
+        solids = Solids()
         for (person, side), hand in self.motion.hands.items():
             hs = hand_solids(hand.shape, self.joints[(person, side)][frame], hand.pose.R[frame], side)
             skin = np.append(self.appearance.skin[person], 0.07)
@@ -93,7 +97,7 @@ class SessionRenderer:
         pad = 64
         noise_field = np.clip(np.round(rng.normal(0.0, NOISE_SIGMA, (h + pad, w + pad, 3))), -8, 8).astype(np.int16)
         for frame in range(self.motion.n_frames):
-            canvas = raster.render(self.solids(frame).transformed(R, T))
+            canvas = raster.render(self.solids(frame).transformed(R, T), self.arm_solids(frame).transformed(R, T))
             oy, ox = rng.integers(0, pad, 2)
             yield raster.finish(canvas, noise_field[oy:oy + h, ox:ox + w])
 
@@ -146,6 +150,9 @@ def synthesize_session(out_dir: str | Path, *, n_frames: int, seed: int, cameras
             "world_frame": f"camera {cameras[0]} (mm)", "cameras": list(cameras), "seed": int(seed),
             "n_frames": int(n_frames), "fps": float(fps), "generator": f"hands3d.synthetic v{GENERATOR_VERSION}",
         })
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # the table writer's temporary file is private (0600)
         for tmp, final in finals:
             os.replace(tmp, final)
     except BaseException:
