@@ -53,12 +53,14 @@ def test_killed_landmark_and_triangulation_jobs_rerun_to_identical_results(tmp_p
     for camera in CAMERAS:
         readable_or_absent(workdir / f"results/{SESSION}/landmarks/{camera}.parquet", "landmarks")
     assert not list(workdir.rglob("*.tmp")) or all(".snakemake" in str(p) for p in workdir.rglob("*.tmp"))
+    snakemake(workdir, "--unlock")  # a killed Snakemake leaves its lock, as after a power loss
     snakemake(workdir, "--rerun-incomplete")
     assert_same_results(workdir, tiny_reference)
 
     # now kill triangulation at some moment of its run, then rerun
     kill_when(workdir, f"logs/triangulate_hands/{SESSION}.log", 0.3, "-R", "triangulate_hands")
     readable_or_absent(workdir / f"results/{SESSION}/hands3d.parquet", "hands3d")
+    snakemake(workdir, "--unlock")
     snakemake(workdir, "--rerun-incomplete")
     assert_same_results(workdir, tiny_reference)
 
