@@ -1,0 +1,48 @@
+"""Library fingerprints: a code change must change the rule's params, so Snakemake reruns the stage."""
+
+from __future__ import annotations
+
+import sys
+
+import pytest
+
+from hands3d.provenance import source_hash
+
+
+@pytest.fixture
+def package(tmp_path, monkeypatch):
+    root = tmp_path / "fakepkg"
+    (root / "sub").mkdir(parents=True)
+    (root / "__init__.py").write_text("")
+    (root / "stage.py").write_text("X = 1\n")
+    (root / "sub" / "__init__.py").write_text("")
+    (root / "sub" / "deep.py").write_text("Y = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    yield root
+    for name in [m for m in sys.modules if m.startswith("fakepkg")]:
+        del sys.modules[name]
+
+
+def test_hash_changes_with_the_module_source_only(package):
+    before = source_hash(["fakepkg.stage"])
+    assert source_hash(["fakepkg.stage"]) == before  # stable
+    (package / "sub" / "deep.py").write_text("Y = 2\n")
+    assert source_hash(["fakepkg.stage"]) == before  # another module: no rerun
+    (package / "stage.py").write_text("X = 2\n")
+    assert source_hash(["fakepkg.stage"]) != before
+
+
+def test_package_hash_covers_every_file_below_it(package):
+    before = source_hash(["fakepkg"])
+    (package / "sub" / "deep.py").write_text("Y = 3\n")
+    assert source_hash(["fakepkg"]) != before
+
+
+def test_order_and_duplicates_do_not_matter(package):
+    assert source_hash(["fakepkg.stage", "fakepkg.sub.deep"]) == source_hash(["fakepkg.sub.deep", "fakepkg.stage",
+                                                                             "fakepkg.stage"])
+
+
+def test_unknown_module_is_an_error():
+    with pytest.raises(ModuleNotFoundError, match="hands3d.nope"):
+        source_hash(["hands3d.nope"])
