@@ -276,3 +276,18 @@ def test_matches_opencv_triangulate_points_on_undistorted_pixels():
     ref = (h[:3] / h[3]).T
     ours = triangulate(pixels, None, cameras).points
     assert np.abs(ours - ref).max() < 1e-3
+
+
+def test_chunked_solution_equals_one_pass(monkeypatch):
+    import hands3d.triangulation as triangulation
+
+    cameras = _rig(3)
+    X = _hands(250, seed=13)
+    pixels = _observe(X, cameras) + np.random.default_rng(14).normal(0.0, 1.0, (250, 3, 2))
+    pixels[7, 1:] = np.nan
+    pixels[:30, 2] += 30.0
+    one = triangulate(pixels, None, cameras, exclude_worst_view_px=5.0)
+    monkeypatch.setattr(triangulation, "CHUNK_POINTS", 64)
+    chunked = triangulate(pixels, None, cameras, exclude_worst_view_px=5.0)
+    for name in ("points", "reprojection_error_px", "view_errors_px", "views_used", "n_views"):
+        np.testing.assert_array_equal(getattr(chunked, name), getattr(one, name))

@@ -34,6 +34,7 @@ __all__ = [
     "LensModel",
     "project",
     "project_with_jacobian",
+    "project_columns",
     "undistort_pixels",
     "undistort_normalized",
     "normalized_rays",
@@ -186,56 +187,78 @@ class LensModel:
         shape = xd.shape
         target_x = xd.ravel()
         target_y = yd.ravel()
-        x = x0.ravel().copy()
-        y = y0.ravel().copy()
-        fx, fy = self.distort(x, y)
-        res_x, res_y = fx - target_x, fy - target_y
-        err = res_x * res_x + res_y * res_y
-        active = np.flatnonzero(np.isfinite(err))
-        converged = np.zeros(x.size, dtype=bool)
+        x = np.full(target_x.size, np.nan)
+        y = np.full(target_x.size, np.nan)
+        idx = np.flatnonzero(np.isfinite(target_x) & np.isfinite(target_y))
+        xa, ya = self._initial_inverse(x0.ravel()[idx], y0.ravel()[idx])
+        tx, ty = target_x[idx], target_y[idx]
+        best_x, best_y = xa.copy(), ya.copy()
+        best_err = np.full(idx.size, np.inf)
         tol2 = tolerance * tolerance
+        n_failed = 0
+        # One lens evaluation (value and Jacobian) per iteration: a Newton step from every point that improved
+        # on its best so far; a point that got worse goes back halfway towards its best instead.
         for _ in range(max_iterations):
-            if active.size == 0:
+            if idx.size == 0:
                 break
-            done = err[active] <= tol2
-            converged[active[done]] = True
-            active = active[~done]
-            if active.size == 0:
-                break
-            xa, ya = x[active], y[active]
-            _, _, (a, b, c, e) = self.distort(xa, ya, jacobian=True)
-            rx, ry = res_x[active], res_y[active]
+            fx, fy, (a, b, c, e) = self.distort(xa, ya, jacobian=True)
+            rx, ry = fx - tx, fy - ty
+            err = rx * rx + ry * ry
+            improved = err < best_err  # False for NaN
+            best_x = np.where(improved, xa, best_x)
+            best_y = np.where(improved, ya, best_y)
+            best_err = np.where(improved, err, best_err)
+            done = improved & (err <= tol2)
+            # Stalled: no further progress possible at double precision.
+            stalled = ~improved & (np.abs(xa - best_x) + np.abs(ya - best_y) <= 1e-15)
+            finished = done | stalled
+            if finished.any():
+                good = finished & (best_err <= 1e4 * tol2)
+                x[idx[good]] = best_x[good]
+                y[idx[good]] = best_y[good]
+                n_failed += int((finished & ~good).sum())
+                keep = ~finished
+                idx, xa, ya, tx, ty, rx, ry = idx[keep], xa[keep], ya[keep], tx[keep], ty[keep], rx[keep], ry[keep]
+                a, b, c, e = a[keep], b[keep], c[keep], e[keep]
+                best_x, best_y, best_err, improved = best_x[keep], best_y[keep], best_err[keep], improved[keep]
             det = a * e - b * c
             with np.errstate(divide="ignore", invalid="ignore"):
                 dx = (e * rx - b * ry) / det
                 dy = (a * ry - c * rx) / det
-            # Damped step: halve it (up to 7 times) where the residual would not decrease.
-            step = np.ones(active.size)
-            ea = err[active]
-            tx, ty = target_x[active], target_y[active]
-            for halving in range(8):
-                new_x, new_y = xa - step * dx, ya - step * dy
-                nfx, nfy = self.distort(new_x, new_y)
-                nrx, nry = nfx - tx, nfy - ty
-                nerr = nrx * nrx + nry * nry
-                better = nerr < ea  # False for NaN
-                if halving == 7 or better.all():
-                    break
-                step = np.where(better, step, 0.5 * step)
-            idx = active[better]
-            x[idx], y[idx] = new_x[better], new_y[better]
-            res_x[idx], res_y[idx], err[idx] = nrx[better], nry[better], nerr[better]
-            stalled = active[~better]
-            # A point that cannot improve any more is converged if it is close enough, else failed.
-            converged[stalled[err[stalled] <= 1e-20 + 1e4 * tol2]] = True
-            active = active[better]
-        converged[active[err[active] <= 1e4 * tol2]] = True
-        failed = ~converged & np.isfinite(target_x) & np.isfinite(target_y)
-        if failed.any():
-            log.debug("undistortion did not converge for %d of %d points", failed.sum(), x.size)
-        x[~converged] = np.nan
-        y[~converged] = np.nan
+            xa = np.where(improved, xa - dx, 0.5 * (xa + best_x))
+            ya = np.where(improved, ya - dy, 0.5 * (ya + best_y))
+        if idx.size:  # out of iterations: keep the points that are close enough
+            good = best_err <= 1e4 * tol2
+            x[idx[good]] = best_x[good]
+            y[idx[good]] = best_y[good]
+            n_failed += int((~good).sum())
+        if n_failed:
+            log.debug("undistortion did not converge for %d of %d points", n_failed, x.size)
         return x.reshape(shape), y.reshape(shape)
+
+    def _initial_inverse(self, xd: np.ndarray, yd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Approximate inverse to start Newton from: tangential and prism terms subtracted at the distorted point,
+        radial factor inverted by its series r_u = r_d (1 + b1 r_d^2 + b2 r_d^4 + b3 r_d^6)."""
+        k1, k2, k3, k4 = self.k[:4]
+        p1, p2 = self.p
+        r2 = xd * xd + yd * yd
+        xy = xd * yd
+        x = xd - (2.0 * p1 * xy + p2 * (r2 + 2.0 * xd * xd))
+        y = yd - (p1 * (r2 + 2.0 * yd * yd) + 2.0 * p2 * xy)
+        if self.prism:
+            s1, s2, s3, s4 = self.s
+            x = x - r2 * (s1 + s2 * r2)
+            y = y - r2 * (s3 + s4 * r2)
+        if self.rational:
+            factor = 1.0 - (k1 - k4) * r2
+        else:
+            b1 = -k1
+            b2 = 3.0 * k1 * k1 - k2
+            b3 = -12.0 * k1**3 + 8.0 * k1 * k2 - k3
+            factor = 1.0 + r2 * (b1 + r2 * (b2 + r2 * b3))
+        # Far outside the field the series is meaningless: start from the distorted point there.
+        factor = np.where((factor > 0.5) & (factor < 2.0), factor, 1.0)
+        return x * factor, y * factor
 
     @property
     def is_identity(self) -> bool:
@@ -316,27 +339,65 @@ def project_with_jacobian(points: np.ndarray, camera: Camera) -> tuple[np.ndarra
     return pixels, jacobian
 
 
-def undistort_normalized(pixels: np.ndarray, camera: Camera) -> np.ndarray:
+def project_columns(
+    points_t: np.ndarray, camera: Camera, lens: LensModel | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Projection and analytic Jacobian in a points-last layout, for solvers that batch many points.
+
+    points_t: (3, M) world points as columns. Returns u (M,), v (M,) raw pixels and their gradients
+    du/dX (3, M), dv/dX (3, M) with respect to the world point. NaN where Z_c <= 0 or the input is NaN.
+    ``lens`` (from ``LensModel.from_dist(camera.dist)``) may be passed to avoid rebuilding it.
+    """
+    lens = lens if lens is not None else _lens(camera)
+    K, R = camera.K, camera.R
+    pc = R @ points_t + camera.T[:, None]
+    z = pc[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_z = np.where(z > 0.0, 1.0 / z, np.nan)
+    x = pc[0] * inv_z
+    y = pc[1] * inv_z
+    xd, yd, (a, b, c, e) = lens.distort(x, y, jacobian=True)
+    fx, s, fy = K[0, 0], K[0, 1], K[1, 1]
+    u = fx * xd + s * yd + K[0, 2]
+    v = fy * yd + K[1, 2]
+    du_dx = fx * a + s * c
+    du_dy = fx * b + s * e
+    dv_dx = fy * c
+    dv_dy = fy * e
+    grad_u = np.empty((3,) + x.shape)
+    grad_v = np.empty((3,) + x.shape)
+    grad_u[0] = du_dx * inv_z
+    grad_u[1] = du_dy * inv_z
+    grad_u[2] = -(grad_u[0] * x + grad_u[1] * y)
+    grad_v[0] = dv_dx * inv_z
+    grad_v[1] = dv_dy * inv_z
+    grad_v[2] = -(grad_v[0] * x + grad_v[1] * y)
+    # d/dX_world = R^T d/dX_camera
+    return u, v, R.T @ grad_u, R.T @ grad_v
+
+
+def undistort_normalized(pixels: np.ndarray, camera: Camera, *, tolerance: float = 1e-14) -> np.ndarray:
     """Raw pixels (..., 2) -> ideal normalised image coordinates (..., 2) (x', y' = X_c/Z_c, Y_c/Z_c).
 
-    NaN for NaN input or where the lens model cannot be inverted (far outside the calibrated field).
+    Solved until the re-distorted point is within ``tolerance`` (normalised units; 1e-14 ~ 2e-11 px) of the
+    input. NaN for NaN input or where the lens model cannot be inverted (far outside the calibrated field).
     """
     pixels = _check_points(pixels, 2, "pixels")
     K = camera.K
     fx, s, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
     yd = (pixels[..., 1] - cy) / fy
     xd = (pixels[..., 0] - cx - s * yd) / fx
-    x, y = _lens(camera).undistort(xd, yd)
+    x, y = _lens(camera).undistort(xd, yd, tolerance=tolerance)
     return np.stack([x, y], axis=-1)
 
 
-def undistort_pixels(pixels: np.ndarray, camera: Camera) -> np.ndarray:
+def undistort_pixels(pixels: np.ndarray, camera: Camera, *, tolerance: float = 1e-14) -> np.ndarray:
     """Raw (distorted) pixels (..., 2) -> ideal pinhole pixels (..., 2) with the same K.
 
     Equivalent to ``cv2.undistortPoints(pixels, K, dist, P=K)`` but solved to ~1e-14 in normalised units by
     damped Newton iterations, so it stays exact in strongly distorted image corners.
     """
-    xy = undistort_normalized(pixels, camera)
+    xy = undistort_normalized(pixels, camera, tolerance=tolerance)
     return _apply_K(camera.K, xy[..., 0], xy[..., 1])
 
 

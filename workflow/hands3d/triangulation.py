@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hands3d.camera import Camera
-from hands3d.projection import project, project_with_jacobian, undistort_pixels
+from hands3d.projection import LensModel, project, project_columns, undistort_pixels
 
 log = logging.getLogger(__name__)
 
@@ -23,6 +23,11 @@ LOSSES = ("linear", "soft_l1", "huber", "cauchy")
 # from it the loss is L1-like, the unclamped curvature ~0 would overshoot, and the IRLS curvature rho' is
 # the better model (every view's error shrinks together).
 MIN_CURVATURE_RATIO = 0.7
+# A point stops without evaluating its last step when the next step, predicted from the observed convergence
+# rate, would move no reprojection by more than this fraction of tolerance_px.
+PREDICTED_STEP_FRACTION = 0.1
+# triangulate() works through this many points at a time (keeps the temporaries in cache).
+CHUNK_POINTS = 16384
 
 __all__ = [
     "LOSSES",
@@ -122,8 +127,13 @@ def triangulate_dlt(points: np.ndarray, weights: np.ndarray | None, projections:
     projections = np.asarray(projections, dtype=np.float64)
     if projections.ndim != 3 or projections.shape[1:] != (3, 4):
         raise ValueError(f"projections must have shape (V, 3, 4), got {projections.shape}")
+    points, weights = _check_inputs(points, weights, projections.shape[0], what="points")
+    return _dlt(points, weights, projections)
+
+
+def _dlt(points: np.ndarray, weights: np.ndarray, projections: np.ndarray) -> np.ndarray:
+    """:func:`triangulate_dlt` on validated inputs (weights 0 wherever a view is unused)."""
     n_views_total = projections.shape[0]
-    points, weights = _check_inputs(points, weights, n_views_total, what="points")
     n = points.shape[0]
     result = np.full((n, 3), np.nan)
     used = weights > 0.0
@@ -145,27 +155,42 @@ def triangulate_dlt(points: np.ndarray, weights: np.ndarray | None, projections:
     world[:3, :3] *= scale
     world[:3, 3] = origin
 
-    pts = points[ok]
-    w = weights[ok]
-    m = pts.shape[0]
-    ata = np.zeros((m, 4, 4))
+    m = int(ok.sum())
+    w = weights[ok].T  # (V, M)
+    # Normal equations of the homogeneous system A [X; 1] = 0: the 3x3 block and the last column of A^T A.
+    h = {key: np.zeros(m) for key in ("00", "01", "02", "11", "12", "22", "03", "13", "23")}
     for v in range(n_views_total):
         img = _image_normalisation(projections[v])
         Pn = img @ projections[v] @ world
-        uv = np.where(used[ok, v, None], pts[:, v], 0.0) * img[0, 0] + img[:2, 2]
-        # Rows: u P3 - P1 and v P3 - P2, shape (m, 2, 4).
-        rows = uv[:, :, None] * Pn[2][None, None, :] - Pn[None, :2, :]
-        norms = np.sqrt((rows * rows).sum(axis=2, keepdims=True))
-        norms[norms == 0.0] = 1.0
-        rows = rows * (w[:, v, None, None] / norms)
-        ata += rows.transpose(0, 2, 1) @ rows
+        used_v = w[v] > 0.0
+        for k in range(2):
+            coord = np.where(used_v, points[ok, v, k], 0.0) * img[0, 0] + img[k, 2]
+            # Row u P3 - P1 (k = 0) or v P3 - P2 (k = 1), normalised to unit length, times the weight.
+            r = [coord * Pn[2, j] - Pn[k, j] for j in range(4)]
+            norm = np.sqrt(r[0] ** 2 + r[1] ** 2 + r[2] ** 2 + r[3] ** 2)
+            scale_row = np.where(norm > 0.0, w[v] / np.where(norm > 0.0, norm, 1.0), 0.0)
+            r = [rj * scale_row for rj in r]
+            for key in h:
+                h[key] += r[int(key[0])] * r[int(key[1])]
     # Minimise |A [X; 1]|^2 over the normalised X (the scene is never at infinity after world normalisation):
-    # the 3x3 normal equations, solved in closed form for all points; the homogeneous eigen-solution is the
+    # the 3x3 normal equations in closed form for all points; the homogeneous eigen-solution is the
     # fallback for the rare ill-conditioned point.
-    xyz_n = _solve_sym3(ata[:, :3, :3], -ata[:, :3, 3])
+    xyz_n = _solve_sym3_columns(h["00"], h["01"], h["02"], h["11"], h["12"], h["22"],
+                                -h["03"], -h["13"], -h["23"]).T
     bad = ~np.isfinite(xyz_n).all(axis=1) | (np.abs(xyz_n).max(axis=1) > 1e6)
     if bad.any():
-        _, vecs = np.linalg.eigh(ata[bad])
+        ata = np.zeros((int(bad.sum()), 4, 4))
+        for v in range(n_views_total):
+            img = _image_normalisation(projections[v])
+            Pn = img @ projections[v] @ world
+            sel = np.flatnonzero(ok)[bad]
+            uv = np.where(weights[sel, v, None] > 0.0, points[sel, v], 0.0) * img[0, 0] + img[:2, 2]
+            rows = uv[:, :, None] * Pn[2][None, None, :] - Pn[None, :2, :]
+            norms = np.sqrt((rows * rows).sum(axis=2, keepdims=True))
+            norms[norms == 0.0] = 1.0
+            rows = rows * (weights[sel, v, None, None] / norms)
+            ata += rows.transpose(0, 2, 1) @ rows
+        _, vecs = np.linalg.eigh(ata)
         hb = vecs[:, :, 0]
         with np.errstate(divide="ignore", invalid="ignore"):
             xyz_n[bad] = hb[:, :3] / hb[:, 3:4]
@@ -238,6 +263,28 @@ def _solve_sym3(h: np.ndarray, g: np.ndarray) -> np.ndarray:
     return x
 
 
+def _dot0(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """sum over axis 0 of a * b without the temporary: (R, M), (R, M) -> (M,)."""
+    return np.einsum("rm,rm->m", a, b)
+
+
+def _solve_sym3_columns(a, b, c, d, e, f, g0, g1, g2) -> np.ndarray:
+    """Solve [[a, b, c], [b, d, e], [c, e, f]] x = g for rows of points in closed form (adjugate). Returns (3, M)."""
+    c00 = d * f - e * e
+    c01 = c * e - b * f
+    c02 = b * e - c * d
+    c11 = a * f - c * c
+    c12 = b * c - a * e
+    c22 = a * d - b * b
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        inv_det = 1.0 / (a * c00 + b * c01 + c * c02)
+        out = np.empty((3,) + np.shape(a))
+        out[0] = (c00 * g0 + c01 * g1 + c02 * g2) * inv_det
+        out[1] = (c01 * g0 + c11 * g1 + c12 * g2) * inv_det
+        out[2] = (c02 * g0 + c12 * g1 + c22 * g2) * inv_det
+    return out
+
+
 def refine_points(
     initial: np.ndarray,
     pixels: np.ndarray,
@@ -262,7 +309,8 @@ def refine_points(
     Solved by batched Levenberg-Marquardt (Marquardt diagonal scaling) with IRLS weights rho'(z) plus the
     second-order loss term along each residual (so robust losses converge quadratically too); the 3x3 normal
     equations are solved in closed form for all points at once. A point is frozen once its step moves every
-    reprojection by less than ``tolerance_px`` (or after ``max_iterations`` evaluations). Points with fewer than two usable
+    reprojection by less than ``tolerance_px``, or once the observed convergence rate predicts that for the next
+    step (or after ``max_iterations`` evaluations). Points with fewer than two usable
     views are returned unchanged. Returns (N, 3).
     """
     cameras = _check_cameras(cameras)
@@ -276,101 +324,161 @@ def refine_points(
         raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
     if not loss_scale_px > 0.0:
         raise ValueError(f"loss_scale_px must be > 0, got {loss_scale_px}")
+    return _refine(initial, pixels, weights, cameras, loss, float(loss_scale_px), max_iterations, tolerance_px)
+
+
+def _refine(
+    initial: np.ndarray,
+    pixels: np.ndarray,
+    weights: np.ndarray,
+    cameras: list[Camera],
+    loss: str,
+    loss_scale_px: float,
+    max_iterations: int,
+    tolerance_px: float,
+) -> np.ndarray:
+    """:func:`refine_points` on validated inputs (weights 0 wherever a view is unused)."""
     out = initial.copy()
     active = np.flatnonzero(np.isfinite(initial).all(axis=1) & ((weights > 0.0).sum(axis=1) >= 2))
     if active.size == 0 or max_iterations <= 0:
         return out
 
+    lenses = [LensModel.from_dist(camera.dist, camera.name) for camera in cameras]
+    n_views = len(cameras)
     scale2 = float(loss_scale_px) ** 2
-    obs = np.where(weights[..., None] > 0.0, pixels, 0.0)
-    n_res = 2 * len(cameras)
+    robust = loss != "linear"
 
-    def evaluate(points: np.ndarray, idx: np.ndarray):
-        """Residuals (M, 2V), Jacobians (M, 2V, 3), robust cost (M,) and IRLS weights (M, 2V) at points."""
-        proj, jac = _project_all(points, cameras, True)
-        w = weights[idx]
+    # Points-last layout: every per-point quantity is a row of length M (the active points), so each
+    # operation below is one vectorised pass over contiguous memory.
+    w = np.ascontiguousarray(weights[active].T)  # (V, M)
+    obs = np.where(w[:, None, :] > 0.0, pixels[active].transpose(1, 2, 0), 0.0).reshape(2 * n_views, -1)
+
+    def evaluate(x: np.ndarray, obs: np.ndarray, w: np.ndarray):
+        """At x (3, M): residuals (2V, M), Jacobians (3, 2V, M), cost (M,), IRLS weights (V, M), loss
+        curvature correction (V, M)."""
+        m = x.shape[1]
+        res = np.empty((2 * n_views, m))
+        jac = np.empty((3, 2 * n_views, m))
+        for v, camera in enumerate(cameras):
+            res[2 * v], res[2 * v + 1], jac[:, 2 * v], jac[:, 2 * v + 1] = project_columns(x, camera, lenses[v])
+        res -= obs
         used = w > 0.0
-        res = proj - obs[idx]
-        sq = (res * res).sum(axis=2)
+        sq = res[0::2] ** 2 + res[1::2] ** 2  # (V, M)
         # A used view that projects to NaN (point behind that camera) makes the cost infinite.
-        bad = (~np.isfinite(sq) & used).any(axis=1)
+        bad = (~np.isfinite(sq) & used).any(axis=0)
         sq = np.where(used, sq, 0.0)
-        z = sq / scale2
-        rho, drho, d2rho = _loss(z, loss)
-        cost = (w * rho).sum(axis=1) * scale2
+        if robust:
+            z = sq / scale2
+            rho, drho, d2rho = _loss(z, loss)
+            cost = _dot0(w, rho) * scale2
+            omega = w * drho
+            # Second-order term of the robust loss along each view's residual (Triggs et al. 2000, as scipy
+            # does): per view the Gauss-Newton Hessian is w J^T (rho' I + 2 rho'' e e^T / s^2) J. The curvature
+            # along e, rho' + 2 rho'' z, is clamped at MIN_CURVATURE_RATIO rho'.
+            along = np.maximum(drho + 2.0 * d2rho * z, MIN_CURVATURE_RATIO * drho)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                corr = np.where(sq > 0.0, w * (along - drho) / sq, 0.0)  # <= 0
+        else:
+            cost = _dot0(w, sq)
+            omega = w
+            corr = None
         cost[bad] = np.inf
-        # Second-order term of the robust loss along each view's residual (Triggs et al. 2000, as scipy does):
-        # per view the Gauss-Newton Hessian is w J^T (rho' I + 2 rho'' e e^T / s^2) J. The curvature along e,
-        # rho' + 2 rho'' z, is clamped at MIN_CURVATURE_RATIO rho'.
-        along = np.maximum(drho + 2.0 * d2rho * z, MIN_CURVATURE_RATIO * drho)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            corr = np.where(sq > 0.0, w * (along - drho) / sq, 0.0)  # (M, V), <= 0
-        omega = np.repeat(w * drho, 2, axis=1)
-        corr = np.where(np.isfinite(corr), corr, 0.0)
-        res = res.reshape(-1, n_res)
-        jac = jac.reshape(-1, n_res, 3)
         if np.isnan(res.sum()) or np.isnan(jac.sum()):
-            res = np.where(np.isfinite(res) & (omega > 0.0), res, 0.0)
+            res = np.where(np.isfinite(res), res, 0.0)
             jac = np.where(np.isfinite(jac), jac, 0.0)
             omega = np.where(np.isfinite(omega), omega, 0.0)
+            if corr is not None:
+                corr = np.where(np.isfinite(corr), corr, 0.0)
         return res, jac, cost, omega, corr
 
-    n_views = len(cameras)
-    x = out[active]
-    res, jac, cost, omega, corr = evaluate(x, active)
+    x = np.ascontiguousarray(out[active].T)  # (3, M)
+    res, jac, cost, omega, corr = evaluate(x, obs, w)
     lam = np.full(active.size, 1e-6)
+    prev_motion = np.full(active.size, np.inf)  # squared pixel motion of the last accepted step
     for _iteration in range(max_iterations):
         if active.size == 0:
             break
         # Gauss-Newton normal equations with IRLS weights rho' (plus the robust loss's second-order term),
         # Marquardt-damped with the diagonal of the IRLS part, which is positive whenever two views are used:
         # (J^T W J + C + lambda diag(J^T W J)) dx = -J^T W r.
-        jw_t = (jac * omega[:, :, None]).transpose(0, 2, 1)  # (M, 3, 2V)
-        hess = jw_t @ jac
-        grad = (jw_t @ res[:, :, None])[:, :, 0]
-        diag = hess[:, [0, 1, 2], [0, 1, 2]]
-        if loss != "linear":
-            jte = (jac * res[:, :, None]).reshape(-1, n_views, 2, 3).sum(axis=2)  # (M, V, 3) J_v^T e_v
-            hess += (jte * corr[:, :, None]).transpose(0, 2, 1) @ jte
-        damped = hess
-        damped[:, [0, 1, 2], [0, 1, 2]] += lam[:, None] * np.maximum(diag, 1e-12)
-        step = -_solve_sym3(damped, grad)
-        step_ok = np.isfinite(step).all(axis=1)
-        step[~step_ok] = 0.0
+        omega2 = np.repeat(omega, 2, axis=0)  # (2V, M)
+        wj = jac * omega2  # (3, 2V, M)
+        h00 = _dot0(wj[0], jac[0])
+        h01 = _dot0(wj[0], jac[1])
+        h02 = _dot0(wj[0], jac[2])
+        h11 = _dot0(wj[1], jac[1])
+        h12 = _dot0(wj[1], jac[2])
+        h22 = _dot0(wj[2], jac[2])
+        g0 = _dot0(wj[0], res)
+        g1 = _dot0(wj[1], res)
+        g2 = _dot0(wj[2], res)
+        d0 = lam * np.maximum(h00, 1e-12)
+        d1 = lam * np.maximum(h11, 1e-12)
+        d2 = lam * np.maximum(h22, 1e-12)
+        if robust:
+            # J_v^T e_v per view: (3, V, M)
+            jte = jac[:, 0::2] * res[0::2] + jac[:, 1::2] * res[1::2]
+            cj = jte * corr
+            h00 = h00 + _dot0(cj[0], jte[0])
+            h01 = h01 + _dot0(cj[0], jte[1])
+            h02 = h02 + _dot0(cj[0], jte[2])
+            h11 = h11 + _dot0(cj[1], jte[1])
+            h12 = h12 + _dot0(cj[1], jte[2])
+            h22 = h22 + _dot0(cj[2], jte[2])
+        step = _solve_sym3_columns(h00 + d0, h01, h02, h11 + d1, h12, h22 + d2, -g0, -g1, -g2)
+        step_ok = np.isfinite(step).all(axis=0)
+        if not step_ok.all():
+            step[:, ~step_ok] = 0.0
         # Largest predicted pixel motion (squared) of the step over the views used.
-        motion = (jac @ step[:, :, None])[:, :, 0] * (omega > 0.0)
-        motion = (motion * motion).reshape(-1, n_views, 2).sum(axis=2).max(axis=1)
-        # Converged: a step that moves no reprojection by more than tolerance_px is taken without evaluating it.
-        small = step_ok & (motion < tolerance_px * tolerance_px)
+        dm = jac[0] * step[0] + jac[1] * step[1] + jac[2] * step[2]  # (2V, M)
+        motion = ((dm[0::2] ** 2 + dm[1::2] ** 2) * (omega > 0.0)).max(axis=0)
+        # Converged: a step that moves no reprojection by more than tolerance_px is taken without evaluating it;
+        # so is a step after which, at the observed (linear, Gauss-Newton) rate of convergence, the next one
+        # would move no reprojection by more than PREDICTED_STEP_FRACTION tolerance_px (saves one evaluation
+        # for most points).
+        tol2 = tolerance_px * tolerance_px
+        with np.errstate(divide="ignore", invalid="ignore"):
+            predicted = motion * (motion / prev_motion)
+        geometric = (
+            (predicted < PREDICTED_STEP_FRACTION**2 * tol2) & (motion < 0.25 * prev_motion) & np.isfinite(prev_motion)
+        )
+        small = step_ok & ((motion < tol2) | geometric)
         if small.any():
-            out[active[small]] = x[small] + step[small]
+            out[active[small]] = (x[:, small] + step[:, small]).T
             keep = ~small
-            active, x, res, jac, cost, omega, corr, lam, step, step_ok = (
-                active[keep], x[keep], res[keep], jac[keep], cost[keep], omega[keep], corr[keep], lam[keep],
-                step[keep], step_ok[keep],
-            )
+            active, lam, cost, step, step_ok = active[keep], lam[keep], cost[keep], step[:, keep], step_ok[keep]
+            motion, prev_motion = motion[keep], prev_motion[keep]
+            x, res, jac, omega, obs, w = x[:, keep], res[:, keep], jac[:, :, keep], omega[:, keep], obs[:, keep], w[:, keep]
+            if robust:
+                corr = corr[:, keep]
             if active.size == 0:
                 break
         candidate = x + step
-        c_res, c_jac, c_cost, c_omega, c_corr = evaluate(candidate, active)
+        c_res, c_jac, c_cost, c_omega, c_corr = evaluate(candidate, obs, w)
         accept = (c_cost <= cost) & step_ok
-        x[accept] = candidate[accept]
-        res[accept] = c_res[accept]
-        jac[accept] = c_jac[accept]
-        cost[accept] = c_cost[accept]
-        omega[accept] = c_omega[accept]
-        corr[accept] = c_corr[accept]
+        if accept.all():
+            x, res, jac, cost, omega, corr = candidate, c_res, c_jac, c_cost, c_omega, c_corr
+        else:
+            x[:, accept] = candidate[:, accept]
+            res[:, accept] = c_res[:, accept]
+            jac[:, :, accept] = c_jac[:, :, accept]
+            cost[accept] = c_cost[accept]
+            omega[:, accept] = c_omega[:, accept]
+            if robust:
+                corr[:, accept] = c_corr[:, accept]
         lam = np.where(accept, np.maximum(lam * 0.1, 1e-9), np.maximum(lam * 10.0, 1e-2))
+        prev_motion = np.where(accept, motion, np.inf)
         # Frozen when damping explodes (no descent direction left).
         stuck = lam > 1e8
         if stuck.any():
-            out[active[stuck]] = x[stuck]
+            out[active[stuck]] = x[:, stuck].T
             keep = ~stuck
-            active, x, res, jac, cost, omega, corr, lam = (
-                active[keep], x[keep], res[keep], jac[keep], cost[keep], omega[keep], corr[keep], lam[keep]
-            )
+            active, lam, cost, prev_motion = active[keep], lam[keep], cost[keep], prev_motion[keep]
+            x, res, jac, omega, obs, w = x[:, keep], res[:, keep], jac[:, :, keep], omega[:, keep], obs[:, keep], w[:, keep]
+            if robust:
+                corr = corr[:, keep]
     if active.size:
-        out[active] = x
+        out[active] = x.T
         log.debug("refinement: %d points reached max_iterations=%d", active.size, max_iterations)
     return out
 
@@ -404,18 +512,16 @@ def _summarise(points, pixels, weights, cameras) -> TriangulationResult:
     )
 
 
-def _solve(pixels, weights, cameras, projections, refine, loss, loss_scale_px, max_iterations):
+def _solve(pixels, weights, cameras, projections, refine, loss, loss_scale_px, max_iterations, tolerance_px):
     undistorted = np.empty_like(pixels)
     for v, camera in enumerate(cameras):
-        undistorted[:, v] = undistort_pixels(pixels[:, v], camera)
+        # Refinement works on the raw pixels: the linear start needs no more than ~1e-7 px.
+        undistorted[:, v] = undistort_pixels(pixels[:, v], camera, tolerance=1e-10 if refine else 1e-14)
     # Undistortion can fail (NaN) far outside the calibrated field: that view is then unused.
     weights = np.where(np.isfinite(undistorted).all(axis=2), weights, 0.0)
-    points = triangulate_dlt(undistorted, weights, projections)
+    points = _dlt(undistorted, weights, projections)
     if refine:
-        points = refine_points(
-            points, pixels, weights, cameras,
-            loss=loss, loss_scale_px=loss_scale_px, max_iterations=max_iterations,
-        )
+        points = _refine(points, pixels, weights, cameras, loss, loss_scale_px, max_iterations, tolerance_px)
     return points, weights
 
 
@@ -429,6 +535,7 @@ def triangulate(
     loss_scale_px: float = 4.0,
     max_iterations: int = 15,
     exclude_worst_view_px: float | None = None,
+    tolerance_px: float = 1e-6,
 ) -> TriangulationResult:
     """Triangulate N points seen by V calibrated cameras.
 
@@ -438,14 +545,47 @@ def triangulate(
     Undistorts every observation, runs the weighted DLT (:func:`triangulate_dlt`) and, when ``refine``,
     the robust Levenberg-Marquardt refinement through the full lens model (:func:`refine_points`).
     With ``exclude_worst_view_px``, points seen by >= 3 views whose weighted-mean reprojection error exceeds
-    it lose their worst view and are triangulated again (once).
+    it lose their worst view and are triangulated again (once). ``tolerance_px``: see :func:`refine_points`.
     """
     cameras = _check_cameras(cameras)
     pixels, weights = _check_inputs(pixels, weights, len(cameras))
     if loss not in LOSSES:
         raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
+    if not loss_scale_px > 0.0:
+        raise ValueError(f"loss_scale_px must be > 0, got {loss_scale_px}")
     projections = np.stack([camera.projection for camera in cameras])
-    points, weights = _solve(pixels, weights, cameras, projections, refine, loss, loss_scale_px, max_iterations)
+    n = pixels.shape[0]
+    if n <= CHUNK_POINTS:
+        return _triangulate_chunk(pixels, weights, cameras, projections, refine, loss, float(loss_scale_px),
+                                  max_iterations, exclude_worst_view_px, tolerance_px)
+    # Points are independent: solve them in cache-sized chunks (faster than one pass over huge temporaries).
+    parts = [
+        _triangulate_chunk(pixels[i:i + CHUNK_POINTS], weights[i:i + CHUNK_POINTS], cameras, projections, refine,
+                           loss, float(loss_scale_px), max_iterations, exclude_worst_view_px, tolerance_px)
+        for i in range(0, n, CHUNK_POINTS)
+    ]
+    return TriangulationResult(
+        **{name: np.concatenate([getattr(part, name) for part in parts])
+           for name in ("points", "reprojection_error_px", "view_errors_px", "views_used", "n_views")}
+    )
+
+
+def _triangulate_chunk(
+    pixels: np.ndarray,
+    weights: np.ndarray,
+    cameras: list[Camera],
+    projections: np.ndarray,
+    refine: bool,
+    loss: str,
+    loss_scale_px: float,
+    max_iterations: int,
+    exclude_worst_view_px: float | None,
+    tolerance_px: float,
+) -> TriangulationResult:
+    """:func:`triangulate` on validated inputs, for one chunk of points."""
+    points, weights = _solve(
+        pixels, weights, cameras, projections, refine, loss, loss_scale_px, max_iterations, tolerance_px
+    )
     result = _summarise(points, pixels, weights, cameras)
     if exclude_worst_view_px is not None:
         redo = (result.n_views >= 3) & (result.reprojection_error_px > exclude_worst_view_px)
@@ -455,7 +595,8 @@ def triangulate(
             weights = weights.copy()
             weights[idx, worst] = 0.0
             new_points, _ = _solve(
-                pixels[idx], weights[idx], cameras, projections, refine, loss, loss_scale_px, max_iterations
+                pixels[idx], weights[idx], cameras, projections, refine, loss, loss_scale_px, max_iterations,
+                tolerance_px,
             )
             points = points.copy()
             points[idx] = new_points
