@@ -9,6 +9,7 @@ import pytest
 from hands3d.camera import Camera
 from hands3d.projection import (
     normalized_rays,
+    project_columns,
     project,
     project_with_jacobian,
     undistort_normalized,
@@ -178,3 +179,14 @@ def test_bad_inputs_raise():
     bad = Camera("six", K, np.zeros(6), np.eye(3), np.zeros(3))
     with pytest.raises(ValueError, match="six.*coefficients, got 6"):
         project(np.zeros((1, 3)) + [0, 0, 1000], bad)
+
+
+@pytest.mark.parametrize("n_dist", [0, 5, 14])
+def test_points_last_projection_matches(n_dist):
+    cam = _camera(n_dist)
+    X = _scene(cam, 100, seed=6)
+    pixels, jac = project_with_jacobian(X, cam)
+    u, v, du, dv = project_columns(X.T.copy(), cam)
+    np.testing.assert_allclose(np.stack([u, v], axis=1), pixels, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(du.T, jac[:, 0], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(dv.T, jac[:, 1], rtol=1e-12, atol=1e-12)

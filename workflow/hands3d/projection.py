@@ -311,31 +311,10 @@ def project_with_jacobian(points: np.ndarray, camera: Camera) -> tuple[np.ndarra
     d pixel / d world point (N, 2, 3). NaN for NaN input or points with Z_c <= 0.
     """
     points = _check_points(points, 3, "points")
-    K, R = camera.K, camera.R
-    pc = camera.to_camera(points)
-    z = pc[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv_z = np.where(z > 0.0, 1.0 / z, np.nan)
-    x = pc[..., 0] * inv_z
-    y = pc[..., 1] * inv_z
-    xd, yd, (a, b, c, e) = _lens(camera).distort(x, y, jacobian=True)
-    pixels = _apply_K(K, xd, yd)
-    # d pixel / d (x', y'): K[:2, :2] @ [[a, b], [c, e]]
-    fx, s, fy = K[0, 0], K[0, 1], K[1, 1]
-    du_dx = fx * a + s * c
-    du_dy = fx * b + s * e
-    dv_dx = fy * c
-    dv_dy = fy * e
-    # d (x', y') / d X_c = inv_z * [[1, 0, -x], [0, 1, -y]];  d X_c / d X_world = R
-    # d pixel / d X_c (2 x 3):
-    j_c = np.empty(points.shape[:-1] + (2, 3))
-    j_c[..., 0, 0] = du_dx * inv_z
-    j_c[..., 0, 1] = du_dy * inv_z
-    j_c[..., 0, 2] = -(du_dx * x + du_dy * y) * inv_z
-    j_c[..., 1, 0] = dv_dx * inv_z
-    j_c[..., 1, 1] = dv_dy * inv_z
-    j_c[..., 1, 2] = -(dv_dx * x + dv_dy * y) * inv_z
-    jacobian = j_c @ R
+    lead = points.shape[:-1]
+    u, v, du, dv = project_columns(points.reshape(-1, 3).T, camera)
+    pixels = np.stack([u, v], axis=-1).reshape(lead + (2,))
+    jacobian = np.stack([du.T, dv.T], axis=1).reshape(lead + (2, 3))
     return pixels, jacobian
 
 

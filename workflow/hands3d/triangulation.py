@@ -223,44 +223,17 @@ def _loss(z: np.ndarray, loss: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     raise ValueError(f"loss must be one of {LOSSES}, got {loss!r}")
 
 
-def _project_all(
-    points: np.ndarray, cameras: Sequence[Camera], jacobian: bool
-) -> tuple[np.ndarray, np.ndarray | None]:
-    """points (M, 3) -> pixels (M, V, 2) [and Jacobians (M, V, 2, 3)]."""
-    m, v = points.shape[0], len(cameras)
-    pixels = np.empty((m, v, 2))
-    jac = np.empty((m, v, 2, 3)) if jacobian else None
-    for i, camera in enumerate(cameras):
-        if jacobian:
-            pixels[:, i], jac[:, i] = project_with_jacobian(points, camera)
-        else:
-            pixels[:, i] = project(points, camera)
-    return pixels, jac
+def _project_views(points: np.ndarray, cameras: Sequence[Camera]) -> np.ndarray:
+    """points (M, 3) -> raw pixels (M, V, 2) in every camera."""
+    pixels = np.empty((points.shape[0], len(cameras), 2))
+    for v, camera in enumerate(cameras):
+        pixels[:, v] = project(points, camera)
+    return pixels
 
 
-def _solve_sym3(h: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """Solve the batched symmetric 3x3 systems h x = g in closed form (adjugate). h: (M, 3, 3), g: (M, 3)."""
-    a, b, c = h[:, 0, 0], h[:, 0, 1], h[:, 0, 2]
-    d, e, f = h[:, 1, 1], h[:, 1, 2], h[:, 2, 2]
-    c00 = d * f - e * e
-    c01 = c * e - b * f
-    c02 = b * e - c * d
-    c11 = a * f - c * c
-    c12 = b * c - a * e
-    c22 = a * d - b * b
-    det = a * c00 + b * c01 + c * c02
-    g0, g1, g2 = g[:, 0], g[:, 1], g[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv_det = 1.0 / det
-        x = np.stack(
-            [
-                (c00 * g0 + c01 * g1 + c02 * g2) * inv_det,
-                (c01 * g0 + c11 * g1 + c12 * g2) * inv_det,
-                (c02 * g0 + c12 * g1 + c22 * g2) * inv_det,
-            ],
-            axis=1,
-        )
-    return x
+def _columns(keep: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Keep the point columns (last axis) selected by ``keep`` in every array."""
+    return tuple(a[..., keep] for a in arrays)
 
 
 def _dot0(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -448,7 +421,7 @@ def _refine(
             keep = ~small
             active, lam, cost, step, step_ok = active[keep], lam[keep], cost[keep], step[:, keep], step_ok[keep]
             motion, prev_motion = motion[keep], prev_motion[keep]
-            x, res, jac, omega, obs, w = x[:, keep], res[:, keep], jac[:, :, keep], omega[:, keep], obs[:, keep], w[:, keep]
+            x, res, jac, omega, obs, w = _columns(keep, x, res, jac, omega, obs, w)
             if robust:
                 corr = corr[:, keep]
             if active.size == 0:
@@ -474,7 +447,7 @@ def _refine(
             out[active[stuck]] = x[:, stuck].T
             keep = ~stuck
             active, lam, cost, prev_motion = active[keep], lam[keep], cost[keep], prev_motion[keep]
-            x, res, jac, omega, obs, w = x[:, keep], res[:, keep], jac[:, :, keep], omega[:, keep], obs[:, keep], w[:, keep]
+            x, res, jac, omega, obs, w = _columns(keep, x, res, jac, omega, obs, w)
             if robust:
                 corr = corr[:, keep]
     if active.size:
@@ -488,7 +461,7 @@ def reprojection_errors(
     points: np.ndarray, pixels: np.ndarray, used: np.ndarray, cameras: Sequence[Camera]
 ) -> np.ndarray:
     """Per-view Euclidean reprojection error (N, V) in pixels, NaN where not used or the point is NaN."""
-    proj, _ = _project_all(np.asarray(points, dtype=np.float64), cameras, False)
+    proj = _project_views(np.asarray(points, dtype=np.float64), cameras)
     err = np.sqrt(((proj - pixels) ** 2).sum(axis=2))
     return np.where(used, err, np.nan)
 
