@@ -291,3 +291,22 @@ def test_validate_rig_zero_baseline_in_memory(reference):
         validate_rig([fc1, near_twin], scene)
     # ...while 1 mm is a (small) baseline
     validate_rig([fc1, Camera("FC1c", fc1.K, fc1.dist, fc1.R, fc1.T + [1.0, 0.0, 0.0])], scene)
+
+
+def test_opencv_yaml_without_its_header_is_still_read(tmp_path, reference):
+    text = (DATA / "FC2.yml").read_text().split("\n", 2)[2]  # drop "%YAML:1.0" and "---"
+    assert "!!opencv-matrix" in text
+    path = tmp_path / "FC2.yml"
+    path.write_text(text)
+    _same(load_camera(path, "FC2"), reference[1])
+
+
+def test_a_rig_in_metres_is_reported(tmp_path, caplog, reference):
+    paths = []
+    for cam in reference:
+        metres = Camera(cam.name, cam.K, cam.dist, cam.R, cam.T / 1000.0, cam.image_size)
+        paths.append((cam.name, tmp_path / f"{cam.name}.yml"))
+        write_opencv_yaml(paths[-1][1], metres)
+    with caplog.at_level("WARNING", logger="hands3d.calibration"):
+        load_cameras(paths)
+    assert "looks like metres" in caplog.text

@@ -115,6 +115,17 @@ def _plain_matrices(value: Any) -> Any:
     return value
 
 
+class _CalibrationYamlLoader(yaml.SafeLoader):
+    """PyYAML safe loader that also understands OpenCV's ``!!opencv-matrix`` tag (files without the header)."""
+
+
+def _opencv_matrix(loader: yaml.SafeLoader, node: yaml.Node) -> Any:
+    return _plain_matrices(loader.construct_mapping(node, deep=True))
+
+
+_CalibrationYamlLoader.add_constructor("tag:yaml.org,2002:opencv-matrix", _opencv_matrix)
+
+
 def read_calibration_file(path: str | Path) -> tuple[str, dict[str, Any]]:
     """Read any supported calibration file into a plain mapping. Returns (kind, content), kind in
     {"opencv", "yaml", "toml"}. Raises CalibrationError for a missing, binary or unparseable file."""
@@ -148,8 +159,11 @@ def read_calibration_file(path: str | Path) -> tuple[str, dict[str, Any]]:
             return "toml", tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise CalibrationError(f"{path}: not valid TOML ({exc})") from exc
+    if head.startswith("%YAML:"):  # OpenCV's directive, which PyYAML rejects
+        head = head.split("\n", 1)[1] if "\n" in head else ""
+        text = head
     try:
-        content = yaml.safe_load(text)
+        content = yaml.load(text, Loader=_CalibrationYamlLoader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as exc:
         problem = str(exc).splitlines()[0] if str(exc) else "parse error"
         if opencv_failed:
