@@ -70,3 +70,11 @@ def test_missing_video_and_broken_calibration_are_named(session, tmp_path):
 def test_unknown_mismatch_policy_is_rejected():
     with pytest.raises(ValueError, match="on_mismatch"):
         InputParams.from_dict({"on_mismatch": "ignore"})
+
+
+def test_calibration_of_another_camera_is_rejected(session):
+    videos, calibrations = session
+    swapped = [(calibrations[0][0], calibrations[1][1]), (calibrations[1][0], calibrations[0][1])]
+    with pytest.raises(CalibrationError, match="calibration of camera 'FC2', but the sessions sheet names it "
+                                               "for camera 'FC1'"):
+        check_session("s1", videos, swapped, InputParams())

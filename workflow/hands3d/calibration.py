@@ -275,7 +275,17 @@ def validate_camera(camera: Camera, path: str | Path = "<memory>") -> Camera:
 
 
 def _camera_from_mapping(content: Mapping[str, Any], path: Path, name: str) -> Camera:
-    """Per-camera OpenCV / plain YAML keys -> Camera."""
+    """Per-camera OpenCV / plain YAML keys -> Camera.
+
+    A file that names its camera (`camera_name`, as hands3d writes it) must name the sheet's camera:
+    two cameras' calibrations swapped in the sheet would otherwise give mirrored, plausible-looking
+    nonsense.
+    """
+    declared = content.get("camera_name")
+    if isinstance(declared, str) and declared and declared != name:
+        raise CalibrationError(
+            f"{path}: calibration of camera {declared!r}, but the sessions sheet names it for camera {name!r}"
+        )
     K = _matrix3(_get(content, K_KEYS, path, name, "camera matrix"), path, name, "K")
     dist_key = next((k for k in D_KEYS if content.get(k) is not None), None)
     D = _vector(_get(content, D_KEYS, path, name, "distortion coefficients"), path, name, dist_key or "D",
