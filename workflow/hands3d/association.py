@@ -11,6 +11,7 @@ Method (issue 3), per frame ``t``:
    worse one existing track explains both detections than the best track of each detection explains it
    alone (distances to the tracks' predicted projections, capped at ``mono_gate_px``). The conflict is
    about 0 for a true pair or a new hand and large for a "ghost" that joins two different tracked hands.
+   Only confirmed tracks (``min_track_frames`` triangulated frames) count in the conflict.
    A globally optimal assignment (Hungarian, with "unpaired" options) keeps a pair only when its cost is
    below ``cross_view_gate_px``: a hand seen by one camera only is never forced onto another hand.
 2. Tracks in 3D. Each pair is a triangulated hand; pairs are assigned to the tracks' predicted hands
@@ -20,7 +21,7 @@ Method (issue 3), per frame ``t``:
 3. One-view detections. Detections not in a pair attach to tracks not updated in this frame by the median
    2D distance to the track's predicted projection (Hungarian per camera, gate ``mono_gate_px`` growing by
    ``mono_gate_growth_px`` per missed frame); such a track moves at its predicted depth. A track keeps at
-   most one one-view detection per frame. Extra cameras (V > 2) join a stereo hand when its projection
+   most one one-view detection per frame, and only confirmed tracks take them. Extra cameras (V > 2) join a stereo hand when its projection
    fits within ``landmark_gate_px``.
 4. Offline: a track survives ``max_gap_frames`` frames without detections; tracks with fewer than
    ``min_track_frames`` triangulated frames are dropped; tracklets of one hand separated by a longer gap
@@ -79,8 +80,10 @@ class AssociationParams:
     min_detection_score: float = 0.0  # detections with a lower handedness_score are ignored
     # tracks in 3D
     track_gate_mm: float = 100.0  # median joint distance to a track's prediction, one frame later
-    track_gate_growth_mm: float = 15.0  # per missed frame
-    track_gate_max_mm: float = 300.0
+    track_gate_growth_mm: float = 10.0  # per missed frame
+    track_gate_max_mm: float = 250.0
+    gap_penalty_mm: float = 5.0  # per missed frame: a hand prefers the track that saw it last
+    slide_penalty: float = 0.5  # cost (mm, or px in 2D) per mm a one-view track slides along its ray
     mono_gate_px: float = 60.0  # median 2D distance to the predicted projection, one frame later
     mono_gate_growth_px: float = 8.0  # per missed frame
     mono_gate_max_px: float = 150.0
@@ -260,14 +263,15 @@ def _median_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _track_distance(hands: np.ndarray, predicted: np.ndarray, tracks: Sequence[Track], max_slide_mm: float
-                    ) -> np.ndarray:
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """(Q, 21, 3) triangulated hands x (K, 21, 3) predictions -> (Q, K) median joint distance (mm).
 
     A track seen by one view only may have moved unobserved along that view's ray: its prediction slides
     along ``track.ray`` by up to ``track.ray_uncertainty_mm`` (at most `max_slide_mm`) towards the hand.
+    Returns (distance after the slide, signed slide along the ray in mm), both (Q, K).
     """
     if len(tracks) == 0 or hands.shape[0] == 0:
-        return np.full((hands.shape[0], len(tracks)), np.inf)
+        return np.full((hands.shape[0], len(tracks)), np.inf), np.zeros((hands.shape[0], len(tracks)))
     rays = np.array([tr.ray for tr in tracks])  # (K, 3)
     slack = np.minimum([tr.ray_uncertainty_mm for tr in tracks], max_slide_mm)  # (K,)
     with np.errstate(invalid="ignore"):
@@ -276,7 +280,36 @@ def _track_distance(hands: np.ndarray, predicted: np.ndarray, tracks: Sequence[T
     shifted = predicted[None] + along[..., None, None] * rays[None, :, None, :]  # (Q, K, 21, 3)
     d = np.linalg.norm(hands[:, None] - shifted, axis=-1)
     out = nanmedian_last(np.where(np.isfinite(d), d, np.nan))
-    return np.where(np.isfinite(out), out, np.inf)
+    return np.where(np.isfinite(out), out, np.inf), along
+
+
+_SLIDES = np.linspace(-1.0, 1.0, 9)  # samples of a one-view track's unobserved motion along its ray
+
+
+def _slid_distance_2d(predicted: np.ndarray, tracks: Sequence[Track], view: ViewDetections, view_index: int,
+                      rows: np.ndarray, max_slide_mm: float, slide_penalty: float) -> tuple[np.ndarray, np.ndarray]:
+    """Median 2D distance (px) of each detection to each track's predicted projection in one view.
+
+    A track whose depth along another view's ray is uncertain is tried at several positions along that
+    ray (``_SLIDES`` times its uncertainty); the best distance plus `slide_penalty` px per mm slid is kept.
+    Returns (distance (K, M), slide_mm (K, M)).
+    """
+    k, m = len(tracks), rows.size
+    if k == 0 or m == 0:
+        return np.full((k, m), np.inf), np.zeros((k, m))
+    slack = np.array([0.0 if tr.ray_view == view_index else min(tr.ray_uncertainty_mm, max_slide_mm)
+                      for tr in tracks])
+    if not slack.any():
+        return _median_distance(project(predicted, view.camera), view.pixels[rows]), np.zeros((k, m))
+    rays = np.array([tr.ray for tr in tracks])
+    slides = slack[:, None] * _SLIDES[None, :]  # (K, S)
+    shifted = predicted[:, None] + slides[..., None, None] * rays[:, None, None, :]  # (K, S, 21, 3)
+    uv = project(shifted.reshape(-1, N_LANDMARKS, 3), view.camera)
+    d = _median_distance(uv, view.pixels[rows]).reshape(k, _SLIDES.size, m)  # (K, S, M)
+    d = d + slide_penalty * np.abs(slides)[:, :, None]
+    best = np.argmin(d, axis=1)  # (K, M)
+    distance = np.take_along_axis(d, best[:, None, :], axis=1)[:, 0]
+    return distance, np.take_along_axis(slides, best, axis=1)
 
 
 class _Tracker:
@@ -297,34 +330,31 @@ class _Tracker:
             self.step(int(t))
         return self.tracks
 
-    def _project_tracks(self, active: list[Track], predicted: np.ndarray) -> list[np.ndarray]:
-        return [project(predicted, v.camera) if len(active) else np.zeros((0, N_LANDMARKS, 2)) for v in self.views]
-
     def step(self, t: int) -> None:
         p = self.p
         active = [tr for tr in self.tracks if tr.gap(t) <= p.max_gap_frames]
         predicted = np.array([tr.predict(t, p.velocity_decay) for tr in active]).reshape(-1, N_LANDMARKS, 3)
         gaps = np.array([tr.gap(t) for tr in active])
-        projected = self._project_tracks(active, predicted)
         rows = [v.rows_at(t) for v in self.views]
-        dist2d = [_median_distance(projected[c], self.views[c].pixels[rows[c]]) for c in range(len(self.views))]
+        dist2d, slides = [], []
+        for c, view in enumerate(self.views):
+            d, s = _slid_distance_2d(predicted, active, view, c, rows[c], p.mono_depth_max_mm, p.slide_penalty)
+            dist2d.append(d)
+            slides.append(s)
         updated: set[int] = set()
 
         # 1. cross-view pairing between the first two cameras
-        pairs = self._pair(t, rows, dist2d)
+        pairs = self._pair(t, active, rows, dist2d)
         # 2. pairs -> tracks in 3D
         if pairs:
             hands = np.array([self.cand.points[k] for _, _, k in pairs])
-            cost = _track_distance(hands, predicted, active, p.mono_depth_max_mm)
-            if active:
-                votes = np.array([self.cand.side_vote[k] for _, _, k in pairs])
-                track_side = np.tanh(np.array([tr.side_votes for tr in active]) / p.side_min_evidence)
-                cost = cost + p.side_mismatch_mm * np.maximum(0.0, -votes[:, None] * track_side[None, :])
-            gate = self._gate(p.track_gate_mm, p.track_gate_growth_mm, p.track_gate_max_mm, gaps)[None, :]
-            matched = dict(assign(cost, gate))
+            matched = self._match_pairs(hands, pairs, active, predicted, gaps, dist2d)
             for q, (i, j, k) in enumerate(pairs):
                 if q in matched:
-                    track = active[matched[q]]
+                    track = active[matched[q][0]]
+                    if track.index in updated:
+                        continue
+                    track.slide(matched[q][1])  # the depth a one-view track lost is found again
                 else:
                     track = Track(index=len(self.tracks), joints=np.array(hands[q]), velocity=np.zeros(3),
                                   first_frame=t, last_frame=t)
@@ -337,9 +367,48 @@ class _Tracker:
                 updated.add(track.index)
                 self._extra_views(t, track, hands[q], rows)
         # 3. one-view detections -> tracks not updated in this frame
-        self._attach_mono(t, active, gaps, rows, dist2d, updated)
+        self._attach_mono(t, active, gaps, rows, dist2d, slides, updated)
 
-    def _pair(self, t: int, rows: list[np.ndarray], dist2d: list[np.ndarray]) -> list[tuple[int, int, int]]:
+    def _match_pairs(self, hands: np.ndarray, pairs: list[tuple[int, int, int]], active: list[Track],
+                     predicted: np.ndarray, gaps: np.ndarray, dist2d: list[np.ndarray]
+                     ) -> dict[int, tuple[int, float]]:
+        """Triangulated hands -> active tracks: {pair q: (track slot, slide along the track's ray in mm)}.
+
+        First by 3D distance (Hungarian; gate on the distance after a one-view track's slide along its ray
+        plus the side mismatch; ranking also by the slide and the gap). Then a hand left over re-acquires a
+        confirmed one-view track that claims one of its two detections in 2D (within the mono gate), so a
+        hand whose depth drifted while seen by one camera keeps its track.
+        """
+        p = self.p
+        if not active:
+            return {}
+        distance, slide = _track_distance(hands, predicted, active, p.mono_depth_max_mm)
+        votes = np.array([self.cand.side_vote[k] for _, _, k in pairs])
+        track_side = np.tanh(np.array([tr.side_votes for tr in active]) / p.side_min_evidence)
+        gated = distance + p.side_mismatch_mm * np.maximum(0.0, -votes[:, None] * track_side[None, :])
+        ranked = gated + p.slide_penalty * np.abs(slide) + p.gap_penalty_mm * np.maximum(gaps - 1, 0)[None, :]
+        gate = self._gate(p.track_gate_mm, p.track_gate_growth_mm, p.track_gate_max_mm, gaps)[None, :]
+        matched = dict(assign(ranked, gate + (ranked - gated)))
+        left_pairs = [q for q in range(len(pairs)) if q not in matched]
+        taken = set(matched.values())
+        free = [k for k, tr in enumerate(active)
+                if k not in taken and tr.ray_view >= 0 and tr.n_stereo >= p.min_track_frames]
+        if left_pairs and free:
+            claim = np.full((len(left_pairs), len(free)), np.inf)
+            for a, q in enumerate(left_pairs):
+                i, j, _ = pairs[q]
+                for b, k in enumerate(free):
+                    view, det = (0, i) if active[k].ray_view == 0 else (1, j)
+                    if active[k].ray_view in (0, 1):
+                        claim[a, b] = dist2d[view][k, det]
+            mono_gate = self._gate(p.mono_gate_px, p.mono_gate_growth_px, p.mono_gate_max_px, gaps[free])
+            for a, b in assign(claim, mono_gate[None, :]):
+                if gated[left_pairs[a], free[b]] <= p.track_gate_max_mm:
+                    matched[left_pairs[a]] = free[b]
+        return {q: (k, float(slide[q, k])) for q, k in matched.items()}
+
+    def _pair(self, t: int, active: list[Track], rows: list[np.ndarray], dist2d: list[np.ndarray]
+              ) -> list[tuple[int, int, int]]:
         """Globally optimal pairing of camera-1 and camera-2 detections at frame t: [(i, j, candidate)]."""
         p = self.p
         na, nb = rows[0].size, rows[1].size
@@ -356,9 +425,10 @@ class _Tracker:
         sa, sb = self.views[0].score[rows[0]], self.views[1].score[rows[1]]
         disagree = (la[:, None] * lb[None, :]) < 0
         cost = cost + p.handedness_prior_weight_px * disagree * np.minimum(sa[:, None], sb[None, :])
-        if dist2d[0].shape[0] and p.conflict_weight > 0:
-            d1 = np.minimum(dist2d[0], p.mono_gate_px)  # (K, na)
-            d2 = np.minimum(dist2d[1], p.mono_gate_px)  # (K, nb)
+        confirmed = np.array([tr.n_stereo >= p.min_track_frames for tr in active], dtype=bool)
+        if confirmed.any() and p.conflict_weight > 0:
+            d1 = np.minimum(dist2d[0][confirmed], p.mono_gate_px)  # (K, na)
+            d2 = np.minimum(dist2d[1][confirmed], p.mono_gate_px)  # (K, nb)
             joint = np.min(d1[:, :, None] + d2[:, None, :], axis=0)
             conflict = joint - d1.min(axis=0)[:, None] - d2.min(axis=0)[None, :]
             cost = cost + p.conflict_weight * conflict
@@ -386,13 +456,14 @@ class _Tracker:
                 self.used[c][free[best]] = True
 
     def _attach_mono(self, t: int, active: list[Track], gaps: np.ndarray, rows: list[np.ndarray],
-                     dist2d: list[np.ndarray], updated: set[int]) -> None:
+                     dist2d: list[np.ndarray], slides: list[np.ndarray], updated: set[int]) -> None:
         p = self.p
-        waiting = [k for k, tr in enumerate(active) if tr.index not in updated]
+        # tentative tracks (fewer than min_track_frames triangulated frames) do not take one-view detections
+        waiting = [k for k, tr in enumerate(active) if tr.index not in updated and tr.n_stereo >= p.min_track_frames]
         if not waiting:
             return
         gate = self._gate(p.mono_gate_px, p.mono_gate_growth_px, p.mono_gate_max_px, gaps[waiting])
-        best: dict[int, tuple[float, int, int]] = {}  # track slot -> (normalised distance, view, row)
+        best: dict[int, tuple[float, int, int, float]] = {}  # slot -> (normalised distance, view, row, slide)
         for c, view in enumerate(self.views):
             free = ~self.used[c][rows[c]]
             if not free.any():
@@ -403,12 +474,14 @@ class _Tracker:
                 score = cost[r, col] / gate[r]
                 k = waiting[r]
                 if k not in best or score < best[k][0]:
-                    best[k] = (score, c, int(free_rows[col]))
-        for k, (_, c, row) in best.items():
+                    best[k] = (score, c, int(free_rows[col]), float(slides[c][waiting][r, np.flatnonzero(free)[col]]))
+        for k, (_, c, row, slide) in best.items():
             track = active[k]
             view = self.views[c]
+            if track.ray_view != c:
+                track.slide(slide)
             track.update_mono(t, view.camera, view.normalized[row], p.position_smoothing, p.velocity_smoothing,
-                              p.velocity_decay, p.mono_depth_growth_mm)
+                              p.velocity_decay, p.mono_depth_growth_mm, view=c)
             track.observations.append((t, c, row))
             self.used[c][row] = True
 
@@ -452,7 +525,7 @@ def _extend_backward(tracks: list[Track], views: list[ViewDetections], used: lis
         for r, (_, c, row) in best.items():
             w = slots[r]
             w.update_mono(t, views[c].camera, views[c].normalized[row], p.position_smoothing,
-                          p.velocity_smoothing, p.velocity_decay, p.mono_depth_growth_mm)
+                          p.velocity_smoothing, p.velocity_decay, p.mono_depth_growth_mm, view=c)
             by_index[w.index].observations.append((t, c, row))
             used[c][row] = True
 

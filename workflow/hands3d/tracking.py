@@ -69,6 +69,7 @@ class Track:
     stereo_joints: list[np.ndarray] = field(default_factory=list)
     ray: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
     ray_uncertainty_mm: float = 0.0
+    ray_view: int = -1  # the view whose ray it is (-1: none)
     side_votes: float = 0.0  # running sum of per-frame left/right votes (> 0 right)
 
     @property
@@ -107,11 +108,18 @@ class Track:
         self.last_frame = frame
         self.first_frame = min(self.first_frame, frame)
         self.ray_uncertainty_mm = 0.0
+        self.ray_view = -1
         self.stereo_frames.append(frame)
         self.stereo_joints.append(joints)
 
+    def slide(self, along_mm: float) -> None:
+        """Move the hand by `along_mm` along its unobserved ray (another view has just resolved the depth)."""
+        if along_mm:
+            self.joints = self.joints + along_mm * self.ray
+            self.ray_uncertainty_mm = 0.0
+
     def update_mono(self, frame: int, camera: Camera, normalized: np.ndarray, alpha: float, beta: float,
-                    decay: float, depth_growth_mm: float = 0.0) -> None:
+                    decay: float, depth_growth_mm: float = 0.0, view: int = -1) -> None:
         """Update with one view: normalized (21, 2) ideal image coordinates of the detection.
 
         The depth along the camera's viewing rays is not observed: every landmark moves within the plane
@@ -131,6 +139,9 @@ class Track:
             self.joints = shape + self._c_new
             ray = self._c_new - camera.center
             self.ray = ray / np.linalg.norm(ray)
+            if view != self.ray_view:
+                self.ray_uncertainty_mm = 0.0
+            self.ray_view = view
             self.ray_uncertainty_mm += depth_growth_mm * max(1, abs(frame - self.last_frame))
         else:
             self.joints = predicted
