@@ -80,8 +80,8 @@ class AssociationParams:
     min_detection_score: float = 0.0  # detections with a lower handedness_score are ignored
     # tracks in 3D
     track_gate_mm: float = 100.0  # median joint distance to a track's prediction, one frame later
-    track_gate_growth_mm: float = 10.0  # per missed frame
-    track_gate_max_mm: float = 250.0
+    track_gate_growth_mm: float = 5.0  # per missed frame
+    track_gate_max_mm: float = 150.0
     gap_penalty_mm: float = 5.0  # per missed frame: a hand prefers the track that saw it last
     slide_penalty: float = 0.5  # cost (mm, or px in 2D) per mm a one-view track slides along its ray
     mono_gate_px: float = 60.0  # median 2D distance to the predicted projection, one frame later
@@ -348,7 +348,7 @@ class _Tracker:
         # 2. pairs -> tracks in 3D
         if pairs:
             hands = np.array([self.cand.points[k] for _, _, k in pairs])
-            matched = self._match_pairs(hands, pairs, active, predicted, gaps, dist2d)
+            matched = self._match_pairs(hands, pairs, active, predicted, gaps)
             for q, (i, j, k) in enumerate(pairs):
                 if q in matched:
                     track = active[matched[q][0]]
@@ -370,14 +370,11 @@ class _Tracker:
         self._attach_mono(t, active, gaps, rows, dist2d, slides, updated)
 
     def _match_pairs(self, hands: np.ndarray, pairs: list[tuple[int, int, int]], active: list[Track],
-                     predicted: np.ndarray, gaps: np.ndarray, dist2d: list[np.ndarray]
-                     ) -> dict[int, tuple[int, float]]:
+                     predicted: np.ndarray, gaps: np.ndarray) -> dict[int, tuple[int, float]]:
         """Triangulated hands -> active tracks: {pair q: (track slot, slide along the track's ray in mm)}.
 
-        First by 3D distance (Hungarian; gate on the distance after a one-view track's slide along its ray
-        plus the side mismatch; ranking also by the slide and the gap). Then a hand left over re-acquires a
-        confirmed one-view track that claims one of its two detections in 2D (within the mono gate), so a
-        hand whose depth drifted while seen by one camera keeps its track.
+        Hungarian on the 3D distance; the gate applies to the distance after a one-view track's slide along
+        its ray plus the side mismatch, the ranking also counts the slide and the gap.
         """
         p = self.p
         if not active:
@@ -389,22 +386,6 @@ class _Tracker:
         ranked = gated + p.slide_penalty * np.abs(slide) + p.gap_penalty_mm * np.maximum(gaps - 1, 0)[None, :]
         gate = self._gate(p.track_gate_mm, p.track_gate_growth_mm, p.track_gate_max_mm, gaps)[None, :]
         matched = dict(assign(ranked, gate + (ranked - gated)))
-        left_pairs = [q for q in range(len(pairs)) if q not in matched]
-        taken = set(matched.values())
-        free = [k for k, tr in enumerate(active)
-                if k not in taken and tr.ray_view >= 0 and tr.n_stereo >= p.min_track_frames]
-        if left_pairs and free:
-            claim = np.full((len(left_pairs), len(free)), np.inf)
-            for a, q in enumerate(left_pairs):
-                i, j, _ = pairs[q]
-                for b, k in enumerate(free):
-                    view, det = (0, i) if active[k].ray_view == 0 else (1, j)
-                    if active[k].ray_view in (0, 1):
-                        claim[a, b] = dist2d[view][k, det]
-            mono_gate = self._gate(p.mono_gate_px, p.mono_gate_growth_px, p.mono_gate_max_px, gaps[free])
-            for a, b in assign(claim, mono_gate[None, :]):
-                if gated[left_pairs[a], free[b]] <= p.track_gate_max_mm:
-                    matched[left_pairs[a]] = free[b]
         return {q: (k, float(slide[q, k])) for q, k in matched.items()}
 
     def _pair(self, t: int, active: list[Track], rows: list[np.ndarray], dist2d: list[np.ndarray]

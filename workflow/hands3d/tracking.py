@@ -139,6 +139,8 @@ class Track:
             self.joints = shape + self._c_new
             ray = self._c_new - camera.center
             self.ray = ray / np.linalg.norm(ray)
+            # motion along the ray is not observed: do not extrapolate it (the depth would drift)
+            self.velocity = self.velocity - np.dot(self.velocity, self.ray) * self.ray
             if view != self.ray_view:
                 self.ray_uncertainty_mm = 0.0
             self.ray_view = view
