@@ -213,6 +213,10 @@ def test_params_from_dict_rejects_unknown_keys():
     assert AssociationParams.from_dict({"max_gap_frames": 7}).max_gap_frames == 7
     with pytest.raises(ValueError, match="bogus_gate"):
         AssociationParams.from_dict({"bogus_gate": 1.0, "max_gap_frames": 3})
+    with pytest.raises(ValueError, match="mono_gate_px"):
+        AssociationParams.from_dict({"mono_gate_px": -1})
+    with pytest.raises(ValueError, match="min_landmarks"):
+        AssociationParams.from_dict({"min_landmarks": 30})
 
 
 def test_empty_input_gives_empty_typed_table():

@@ -106,6 +106,20 @@ class AssociationParams:
     side_min_evidence: float = 3.0  # |side score| above which two tracklets are confidently of one side
     side_mismatch_mm: float = 80.0  # added to a hand-to-track distance when its geometry contradicts the track's side
 
+    def __post_init__(self) -> None:
+        bad = [f.name for f in fields(self)
+               if not isinstance(getattr(self, f.name), bool) and getattr(self, f.name) < 0]
+        if bad:
+            raise ValueError(f"association: settings must not be negative: {bad}")
+        if not 1 <= self.min_landmarks <= N_LANDMARKS:
+            raise ValueError(f"association: min_landmarks must be in 1..{N_LANDMARKS}, got {self.min_landmarks}")
+        for name in ("position_smoothing", "velocity_smoothing", "velocity_decay"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"association: {name} must be in [0, 1], got {getattr(self, name)}")
+        if self.cross_view_gate_px <= 0 or self.min_palm_mm >= self.max_palm_mm or self.side_evidence_scale <= 0:
+            raise ValueError("association: cross_view_gate_px and side_evidence_scale must be > 0 and "
+                             "min_palm_mm < max_palm_mm")
+
     @classmethod
     def from_dict(cls, d: Mapping[str, Any] | None) -> "AssociationParams":
         """Build from a config mapping; unknown keys raise ValueError naming them."""
