@@ -1,4 +1,8 @@
-"""Figures of a session: reprojection error over frames per camera, filtered against unfiltered."""
+"""Figures of a session: reprojection error per camera, track timeline, wrist trajectories, bone lengths.
+
+Every function takes the session's tables, writes one PNG atomically (temporary file in the same
+folder, then rename) and draws an explanatory message instead of failing when there is nothing to show.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +16,16 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from hands3d.exports import BONES, stack_hands3d  # noqa: E402
+
 STAGE_STYLE = {"unfiltered": dict(color="tab:gray", alpha=0.8), "filtered": dict(color="tab:red", alpha=0.9)}
+#: colours of the hands3d `method` values; "2D only": tracked in 2D, not reconstructed
+METHOD_COLOURS = {"stereo": "tab:blue", "mono": "tab:orange", "interpolated": "tab:purple",
+                  "2D only": "lightgray"}
+EXTRA_COLOURS = ("tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+SIDE_COLOURS = {"Left": "tab:green", "Right": "tab:red"}
+FINGERS = ("thumb", "index", "middle", "ring", "pinky")
+FINGER_COLOURS = ("tab:red", "tab:orange", "tab:green", "tab:blue", "tab:purple")
 
 
 def plot_reprojection_error(errors: pd.DataFrame, cameras: Sequence[str], path: str | Path,
@@ -55,9 +68,225 @@ def plot_reprojection_error(errors: pd.DataFrame, cameras: Sequence[str], path: 
         ax.legend(fontsize=8)
     if title:
         fig.suptitle(title)
+    _save(fig, path)
+
+
+def _save(fig: plt.Figure, path: str | Path) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
+    try:
+        fig.savefig(tmp, dpi=100)
+    finally:
+        plt.close(fig)
     tmp.replace(path)
+
+
+def _nothing(path: str | Path, message: str, title: str) -> None:
+    fig, ax = plt.subplots(figsize=(8, 3), constrained_layout=True)
+    ax.text(0.5, 0.5, message, ha="center", va="center", transform=ax.transAxes)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    if title:
+        fig.suptitle(title)
+    _save(fig, path)
+
+
+def method_colours(methods: Sequence[str]) -> dict[str, str]:
+    """Colour of every method: METHOD_COLOURS, then EXTRA_COLOURS for others (e.g. "mono+stereo")."""
+    known = [m for m in METHOD_COLOURS if m in methods]
+    others = sorted(set(methods) - set(METHOD_COLOURS))
+    colours = {m: METHOD_COLOURS[m] for m in known}
+    colours.update({m: EXTRA_COLOURS[i % len(EXTRA_COLOURS)] for i, m in enumerate(others)})
+    return colours
+
+
+def hand_rows(hands3d: pd.DataFrame, tracks: pd.DataFrame) -> pd.DataFrame:
+    """One row per hand_id: person, side, first frame; ordered by person, side, first frame (plot order)."""
+    both = pd.concat([tracks[["frame", "hand_id", "person", "side"]], hands3d[["frame", "hand_id", "person", "side"]]])
+    rows = (both.groupby("hand_id").agg(person=("person", lambda s: s.mode().iloc[0]),
+                                        side=("side", lambda s: s.mode().iloc[0]), first=("frame", "min"))
+            .reset_index().sort_values(["person", "side", "first", "hand_id"], kind="stable").reset_index(drop=True))
+    return rows
+
+
+def timeline_runs(frames: np.ndarray, row: np.ndarray, code: np.ndarray) -> pd.DataFrame:
+    """Runs of consecutive frames with the same (row, code): columns row, code, start, length.
+
+    frames, row, code: (N,) int, one entry per (row, frame), any order, no duplicates.
+    """
+    order = np.lexsort((frames, row))
+    f, r, c = frames[order], row[order], code[order]
+    if not len(f):
+        return pd.DataFrame({"row": [], "code": [], "start": [], "length": []})
+    new = np.r_[True, (r[1:] != r[:-1]) | (c[1:] != c[:-1]) | (np.diff(f) != 1)]
+    starts = np.flatnonzero(new)
+    ends = np.r_[starts[1:], len(f)] - 1
+    return pd.DataFrame({"row": r[starts], "code": c[starts], "start": f[starts],
+                         "length": f[ends] - f[starts] + 1})
+
+
+def plot_track_timeline(hands3d: pd.DataFrame, tracks: pd.DataFrame, path: str | Path, title: str = "",
+                        n_frames: int | None = None) -> None:
+    """Which hand_id is seen when: one row per hand track, grouped by person, coloured by method.
+
+    A frame is coloured by the hands3d `method` of the hand in that frame (stereo, mono,
+    interpolated; "+"-joined where landmarks differ) and light grey where the hand was tracked in
+    2D (some camera) but not reconstructed.
+    """
+    if tracks.empty and hands3d.empty:
+        _nothing(path, "no hand was tracked in this session", title)
+        return
+    rows = hand_rows(hands3d, tracks)
+    row_of = pd.Series(np.arange(len(rows)), index=rows["hand_id"].to_numpy())
+    methods = (hands3d.groupby(["frame", "hand_id"])["method"].agg(lambda s: "+".join(sorted(set(s))))
+               .reset_index() if len(hands3d) else pd.DataFrame(columns=["frame", "hand_id", "method"]))
+    seen = tracks[["frame", "hand_id"]].drop_duplicates()
+    seen = seen.merge(methods, on=["frame", "hand_id"], how="outer")
+    seen["method"] = seen["method"].fillna("2D only")
+    colours = method_colours(list(set(seen["method"])))
+    names = list(colours)
+    code_of = {m: i for i, m in enumerate(names)}
+    runs = timeline_runs(seen["frame"].to_numpy(int), row_of.loc[seen["hand_id"].to_numpy()].to_numpy(),
+                         seen["method"].map(code_of).to_numpy(int))
+    height = min(2.0 + 0.32 * len(rows), 40.0)
+    fig, ax = plt.subplots(figsize=(11, height), constrained_layout=True)
+    for code, method in enumerate(names):
+        sel = runs[runs["code"] == code]
+        ax.barh(sel["row"], sel["length"], left=sel["start"] - 0.5, height=0.7, color=colours[method],
+                label=method, linewidth=0)
+    ax.set_yticks(np.arange(len(rows)))
+    ax.set_yticklabels([f"id {h}  {s}" for h, s in zip(rows["hand_id"], rows["side"])], fontsize=8)
+    ax.set_ylim(len(rows) - 0.5, -0.5)
+    last = int(max(seen["frame"].max(), (n_frames or 0) - 1))
+    ax.set_xlim(-0.5, last + 0.5)
+    for person, group in rows.groupby("person", sort=False):
+        lo, hi = group.index.min(), group.index.max()
+        if lo > 0:
+            ax.axhline(lo - 0.5, color="black", lw=0.8)
+        ax.text(1.005, (lo + hi) / 2, f"person {person}", transform=ax.get_yaxis_transform(), rotation=90,
+                va="center", ha="left", fontsize=9)
+    ax.set_xlabel("frame")
+    ax.set_title(f"hand tracks over time ({len(rows)} hand_ids), colour = how the 3D points were obtained",
+                 loc="left", fontsize=10)
+    ax.legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=len(names), fontsize=8, frameon=False)
+    if title:
+        fig.suptitle(title)
+    _save(fig, path)
+
+
+def _with_gaps(frames: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Insert NaN between non-consecutive frames so a line breaks at gaps. values: (N, ...)"""
+    gap = np.flatnonzero(np.diff(frames) > 1) + 1
+    frames_out = np.insert(frames.astype(float), gap, np.nan)
+    values_out = np.insert(values.astype(float), gap, np.nan, axis=0)
+    return frames_out, values_out
+
+
+def plot_wrist_trajectories(hands3d: pd.DataFrame, path: str | Path, title: str = "") -> None:
+    """Per person: the wrist (landmark 0) of each hand track in 3D, and X, Y, Z over frames.
+
+    The 3D panel is drawn as camera 1 sees the world (X right, -Y up, Z away from the camera);
+    a circle marks where a track starts, a triangle where it ends; lines break where a hand is missing.
+    """
+    wrists = hands3d[hands3d["landmark"] == 0].sort_values(["hand_id", "frame"], kind="stable")
+    if wrists.empty:
+        _nothing(path, "no wrist was reconstructed in this session", title)
+        return
+    persons = sorted(wrists["person"].unique())
+    fig = plt.figure(figsize=(12, 4.8 * len(persons)), constrained_layout=True)
+    subfigs = np.atleast_1d(fig.subfigures(len(persons), 1))
+    styles = ["-", "--", ":", "-."]
+    for subfig, person in zip(subfigs, persons):
+        mine = wrists[wrists["person"] == person]
+        grid = subfig.add_gridspec(3, 2, width_ratios=[1.1, 1.4])
+        ax3 = subfig.add_subplot(grid[:, 0], projection="3d")
+        axes = [subfig.add_subplot(grid[i, 1]) for i in range(3)]
+        for k, ((hand_id, side), track) in enumerate(mine.groupby(["hand_id", "side"], sort=True)):
+            colour = SIDE_COLOURS.get(side, "tab:gray")
+            style = styles[k // 2 % len(styles)]
+            frames, xyz = _with_gaps(track["frame"].to_numpy(), track[["X", "Y", "Z"]].to_numpy())
+            label = f"id {hand_id} {side} ({len(track)} frames)"
+            ax3.plot(xyz[:, 0], xyz[:, 2], -xyz[:, 1], color=colour, ls=style, lw=1.2, marker="o", ms=1.5,
+                     label=label)
+            start, end = track[["X", "Y", "Z"]].to_numpy()[[0, -1]]
+            ax3.scatter([start[0]], [start[2]], [-start[1]], color=colour, marker="o", s=20)
+            ax3.scatter([end[0]], [end[2]], [-end[1]], color=colour, marker="^", s=28)
+            for axis, (ax, name) in enumerate(zip(axes, "XYZ")):
+                ax.plot(frames, xyz[:, axis], color=colour, ls=style, lw=1.0, marker="o", ms=1.5)
+        ax3.set_xlabel("X (mm)")
+        ax3.set_ylabel("Z (mm, depth)")
+        ax3.set_zlabel("-Y (mm, up)")
+        ax3.view_init(elev=20, azim=-60)
+        # one scale on all three axes, at least 200 mm wide, so the paths keep their real shape
+        shown = np.stack([mine["X"], mine["Z"], -mine["Y"]], axis=1)
+        centre = (np.nanmin(shown, axis=0) + np.nanmax(shown, axis=0)) / 2
+        half = max(float(np.nanmax(np.nanmax(shown, axis=0) - np.nanmin(shown, axis=0))) / 2, 100.0)
+        ax3.set_xlim(centre[0] - half, centre[0] + half)
+        ax3.set_ylim(centre[1] - half, centre[1] + half)
+        ax3.set_zlim(centre[2] - half, centre[2] + half)
+        ax3.set_box_aspect((1, 1, 1))
+        ax3.tick_params(labelsize=7)
+        ax3.legend(fontsize=7, loc="upper left")
+        ax3.set_title(f"person {person}: wrist trajectories")
+        for ax, name in zip(axes, "XYZ"):
+            ax.set_ylabel(f"{name} (mm)")
+            ax.grid(alpha=0.3)
+        axes[0].set_title(f"person {person}: wrist coordinates per frame (world = camera 1)")
+        axes[-1].set_xlabel("frame")
+    if title:
+        fig.suptitle(title)
+    _save(fig, path)
+
+
+def bone_length_table(hands3d: pd.DataFrame) -> tuple[pd.DataFrame, np.ndarray]:
+    """Per hand-frame keys (frame, hand_id, person, side, method) and bone lengths (H, 20), NaN where a
+    bone's end is missing; bones in BONES order (four per finger: thumb, index, middle, ring, pinky)."""
+    stack = stack_hands3d(hands3d)
+    lengths = np.linalg.norm(stack.points[:, BONES[:, 1]] - stack.points[:, BONES[:, 0]], axis=-1)
+    return stack.keys, lengths
+
+
+def plot_bone_lengths(hands3d: pd.DataFrame, path: str | Path, title: str = "") -> None:
+    """Bone lengths over frames, one panel per (person, side), one line per bone and hand track.
+
+    Colour = finger, darker = closer to the wrist. A real bone does not change length, so flat
+    lines mean consistent reconstructions; the panel title gives the median over bones of the
+    coefficient of variation (std / mean over frames) of each track's bone length.
+    """
+    keys, lengths = bone_length_table(hands3d)
+    if keys.empty:
+        _nothing(path, "no hand was reconstructed in this session", title)
+        return
+    panels = keys[["person", "side"]].drop_duplicates().sort_values(["person", "side"]).to_numpy()
+    fig, axes = plt.subplots(len(panels), 1, figsize=(11, 2.9 * len(panels)), squeeze=False,
+                             constrained_layout=True, sharex=True)
+    for ax, (person, side) in zip(axes[:, 0], panels):
+        sel = np.flatnonzero((keys["person"].to_numpy() == person) & (keys["side"].to_numpy() == side))
+        cvs = []
+        for hand_id in np.unique(keys["hand_id"].to_numpy()[sel]):
+            rows = sel[keys["hand_id"].to_numpy()[sel] == hand_id]
+            frames, values = _with_gaps(keys["frame"].to_numpy()[rows], lengths[rows])
+            marker = "o" if len(rows) < 50 else None
+            with np.errstate(invalid="ignore", divide="ignore"):
+                mean = np.nanmean(lengths[rows], axis=0) if len(rows) else np.full(20, np.nan)
+                cvs.append(np.nanstd(lengths[rows], axis=0) / mean)
+            for bone in range(len(BONES)):
+                finger, segment = divmod(bone, 4)
+                ax.plot(frames, values[:, bone], color=FINGER_COLOURS[finger], alpha=1.0 - 0.2 * segment, lw=0.9,
+                        marker=marker, ms=1.5,
+                        label=FINGERS[finger] if (segment == 0 and hand_id == keys["hand_id"].to_numpy()[sel][0])
+                        else None)
+        cv = np.concatenate(cvs)
+        cv = cv[np.isfinite(cv)]
+        ids = ", ".join(str(h) for h in np.unique(keys["hand_id"].to_numpy()[sel]))
+        summary = f"median bone-length variation {100 * np.median(cv):.1f}%" if cv.size else "single frames"
+        ax.set_title(f"person {person} {side} hand (hand_id {ids}): {summary}", fontsize=10)
+        ax.set_ylabel("bone length (mm)")
+        ax.set_ylim(bottom=0)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    axes[-1, 0].set_xlabel("frame")
+    if title:
+        fig.suptitle(title)
+    _save(fig, path)

@@ -1,0 +1,248 @@
+"""Exports of hands3d.parquet for other tools: a wide CSV per session, a TRC file per hand track.
+
+The wide CSV has one row per (frame, hand_id) and, per landmark, the columns ``{name}_X``,
+``{name}_Y``, ``{name}_Z`` (world frame of the calibration, its units: mm),
+``{name}_reprojection_error_px`` and ``{name}_n_views``; empty cells where the landmark was not
+reconstructed. The TRC files (OpenSim / Pose2Sim marker trajectories, tab-separated) hold one hand
+track each, every video frame from the track's first to its last, NaN where the hand is missing.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import pandas as pd
+
+log = logging.getLogger(__name__)
+
+N_LANDMARKS = 21
+#: MediaPipe's hand landmark names (mp.solutions.hands.HandLandmark), landmark order 0-20.
+LANDMARK_NAMES = (
+    "WRIST",
+    "THUMB_CMC", "THUMB_MCP", "THUMB_IP", "THUMB_TIP",
+    "INDEX_FINGER_MCP", "INDEX_FINGER_PIP", "INDEX_FINGER_DIP", "INDEX_FINGER_TIP",
+    "MIDDLE_FINGER_MCP", "MIDDLE_FINGER_PIP", "MIDDLE_FINGER_DIP", "MIDDLE_FINGER_TIP",
+    "RING_FINGER_MCP", "RING_FINGER_PIP", "RING_FINGER_DIP", "RING_FINGER_TIP",
+    "PINKY_MCP", "PINKY_PIP", "PINKY_DIP", "PINKY_TIP",
+)
+#: (parent, child) landmark pairs of the MediaPipe hand skeleton, four per finger from the wrist out
+#: (thumb, index, middle, ring, pinky). The same as hands3d.reconstruction.BONES (a test checks it);
+#: kept here so that figures and videos do not import the reconstruction stage.
+BONES = np.array([(0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (0, 9), (9, 10), (10, 11),
+                  (11, 12), (0, 13), (13, 14), (14, 15), (15, 16), (0, 17), (17, 18), (18, 19), (19, 20)])
+TRC_UNITS = {"mm": 1.0, "m": 1e-3}
+
+
+@dataclass(frozen=True)
+class HandStack:
+    """hands3d stacked per hand-frame.
+
+    keys: DataFrame frame, hand_id, person, side, method, one row per (frame, hand_id) (H rows),
+        sorted by frame then hand_id; method joins the landmark methods with "+" where they differ.
+    present: (H, 21) bool, the landmark has a row in hands3d.
+    points: (H, 21, 3) world coordinates, NaN where the landmark was not reconstructed.
+    error_px: (H, 21) reprojection error, NaN where missing (and for interpolated landmarks).
+    n_views: (H, 21) int, views used (0 for interpolated landmarks, and where missing).
+    """
+
+    keys: pd.DataFrame
+    present: np.ndarray
+    points: np.ndarray
+    error_px: np.ndarray
+    n_views: np.ndarray
+
+
+def stack_hands3d(hands3d: pd.DataFrame) -> HandStack:
+    """Group the long hands3d table (one row per landmark) into hand-frames, without a row loop."""
+    table = hands3d.sort_values(["frame", "hand_id", "landmark"], kind="stable")
+    frame = table["frame"].to_numpy()
+    hand_id = table["hand_id"].to_numpy()
+    new = np.r_[True, (frame[1:] != frame[:-1]) | (hand_id[1:] != hand_id[:-1])] if len(table) else np.zeros(0, bool)
+    row = np.cumsum(new) - 1
+    first = np.flatnonzero(new)
+    n = len(first)
+    methods = table.groupby(row, sort=True)["method"].agg(lambda s: "+".join(sorted(set(s)))) if n else []
+    keys = pd.DataFrame({
+        "frame": frame[first].astype(np.int32),
+        "hand_id": hand_id[first].astype(np.int32),
+        "person": table["person"].to_numpy()[first].astype(np.int8),
+        "side": table["side"].to_numpy()[first].astype(object),
+        "method": np.asarray(methods, dtype=object),
+    })
+    lm = table["landmark"].to_numpy().astype(int)
+    points = np.full((n, N_LANDMARKS, 3), np.nan)
+    error = np.full((n, N_LANDMARKS), np.nan)
+    views = np.zeros((n, N_LANDMARKS), dtype=np.int16)
+    present = np.zeros((n, N_LANDMARKS), dtype=bool)
+    present[row, lm] = True
+    points[row, lm] = table[["X", "Y", "Z"]].to_numpy(dtype=float)
+    error[row, lm] = table["reprojection_error_px"].to_numpy(dtype=float)
+    views[row, lm] = table["n_views"].to_numpy()
+    return HandStack(keys, present, points, error, views)
+
+
+def wide_table(hands3d: pd.DataFrame, fps: float) -> pd.DataFrame:
+    """One row per (frame, hand_id): frame, time_s, hand_id, person, side, method, then per landmark
+    (MediaPipe order) {name}_X, {name}_Y, {name}_Z, {name}_reprojection_error_px, {name}_n_views
+    (name in lower case, e.g. index_finger_tip_X). Missing landmarks are NaN / <NA>; an interpolated
+    landmark has coordinates, no reprojection error and 0 views."""
+    if not fps > 0:
+        raise ValueError(f"wide CSV: the frame rate must be positive, got {fps}")
+    stack = stack_hands3d(hands3d)
+    columns: dict[str, Any] = {
+        "frame": stack.keys["frame"].to_numpy(),
+        "time_s": stack.keys["frame"].to_numpy() / fps,
+        "hand_id": stack.keys["hand_id"].to_numpy(),
+        "person": stack.keys["person"].to_numpy(),
+        "side": stack.keys["side"].to_numpy(),
+        "method": stack.keys["method"].to_numpy(),
+    }
+    seen = stack.present
+    for lm, name in enumerate(LANDMARK_NAMES):
+        name = name.lower()
+        for axis, column in enumerate("XYZ"):
+            columns[f"{name}_{column}"] = stack.points[:, lm, axis]
+        columns[f"{name}_reprojection_error_px"] = stack.error_px[:, lm]
+        n_views = pd.array(stack.n_views[:, lm], dtype="Int16")
+        n_views[~seen[:, lm]] = pd.NA
+        columns[f"{name}_n_views"] = n_views
+    return pd.DataFrame(columns)
+
+
+def write_wide_csv(hands3d: pd.DataFrame, fps: float, path: str | Path) -> pd.DataFrame:
+    """Write the wide table as CSV (comma-separated, header row, empty cells for missing values)."""
+    table = wide_table(hands3d, fps)
+    text = table.to_csv(index=False, float_format="%.4f", na_rep="", lineterminator="\n")
+    _write_text(path, text)
+    log.info("%s: %d hand-frames, %d columns", path, len(table), table.shape[1])
+    return table
+
+
+def trc_name(hand_id: int, person: int, side: str) -> str:
+    """File name of a hand track's TRC file, e.g. hand_3_person0_Left.trc."""
+    return f"hand_{int(hand_id)}_person{int(person)}_{side}.trc"
+
+
+def trc_text(stack: HandStack, rows: np.ndarray, fps: float, units: str, name: str) -> str:
+    """TRC (OpenSim "PathFileType 4") of the hand-frames `rows` of one track.
+
+    One line per video frame from the track's first frame to its last; Frame# is the video frame
+    + 1 (TRC counts from 1), Time the video time in seconds (frame / fps); NaN where the hand or a
+    landmark is missing (OpenSim's inverse kinematics skips NaN markers; an empty field would
+    shift the columns of readers that merge consecutive tabs).
+    """
+    frames = stack.keys["frame"].to_numpy()[rows]
+    first, last = int(frames.min()), int(frames.max())
+    n_frames = last - first + 1
+    xyz = np.full((n_frames, N_LANDMARKS, 3), np.nan)
+    xyz[frames - first] = stack.points[rows] * TRC_UNITS[units]
+    video_frames = np.arange(first, last + 1)
+    data = pd.DataFrame(xyz.reshape(n_frames, N_LANDMARKS * 3))
+    data.insert(0, "Time", video_frames / fps)
+    data.insert(0, "Frame#", video_frames + 1)
+    header = [
+        f"PathFileType\t4\t(X/Y/Z)\t{name}",
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames",
+        f"{fps:g}\t{fps:g}\t{n_frames}\t{N_LANDMARKS}\t{units}\t{fps:g}\t{first + 1}\t{n_frames}",
+        "Frame#\tTime\t" + "".join(f"{m}\t\t\t" for m in LANDMARK_NAMES).rstrip("\t"),
+        "\t\t" + "\t".join(f"X{i}\tY{i}\tZ{i}" for i in range(1, N_LANDMARKS + 1)),
+    ]
+    body = data.to_csv(sep="\t", index=False, header=False, float_format="%.6f", na_rep="NaN", lineterminator="\n")
+    return "\n".join(header) + "\n" + body
+
+
+def write_trc_files(hands3d: pd.DataFrame, fps: float, folder: str | Path, units: str = "mm",
+                    min_frames: int = 1) -> pd.DataFrame:
+    """One TRC file per hand track into `folder` (created; stale .trc files in it are removed).
+
+    Also writes `folder/tracks.tsv`: hand_id, person, side, first_frame, last_frame, frames
+    (reconstructed hand-frames), file. Returns that index.
+    """
+    if units not in TRC_UNITS:
+        raise ValueError(f"TRC export: units must be one of {sorted(TRC_UNITS)}, got {units!r}")
+    if not fps > 0:
+        raise ValueError(f"TRC export: the frame rate must be positive, got {fps}")
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    for stale in folder.glob("*.trc"):
+        stale.unlink()
+    stack = stack_hands3d(hands3d)
+    keys = stack.keys
+    index_rows = []
+    order = np.argsort(keys["hand_id"].to_numpy(), kind="stable")
+    hand_ids = keys["hand_id"].to_numpy()[order]
+    starts = np.flatnonzero(np.r_[True, hand_ids[1:] != hand_ids[:-1]]) if len(order) else np.zeros(0, int)
+    for start, stop in zip(starts, np.r_[starts[1:], len(order)].astype(int)):
+        rows = order[start:stop]
+        hand_id = int(hand_ids[start])
+        person = int(keys["person"].iloc[rows].mode().iloc[0])
+        side = str(keys["side"].iloc[rows].mode().iloc[0])
+        if keys["person"].iloc[rows].nunique() > 1 or keys["side"].iloc[rows].nunique() > 1:
+            log.warning("hand %d changes person or side within its track; its TRC is named by the most "
+                        "frequent (person %d, %s)", hand_id, person, side)
+        frames = keys["frame"].to_numpy()[rows]
+        entry = {"hand_id": hand_id, "person": person, "side": side, "first_frame": int(frames.min()),
+                 "last_frame": int(frames.max()), "frames": int(len(rows)), "file": ""}
+        if len(rows) >= min_frames:
+            name = trc_name(hand_id, person, side)
+            _write_text(folder / name, trc_text(stack, rows, fps, units, name))
+            entry["file"] = name
+        index_rows.append(entry)
+    index = pd.DataFrame(index_rows, columns=["hand_id", "person", "side", "first_frame", "last_frame", "frames",
+                                              "file"])
+    _write_text(folder / "tracks.tsv", index.to_csv(sep="\t", index=False, lineterminator="\n"))
+    log.info("%s: %d TRC files (%s, %g frames/s), %d tracks below %d frames skipped", folder,
+             int((index["file"] != "").sum()), units, fps, int((index["file"] == "").sum()), min_frames)
+    return index
+
+
+def read_trc(path: str | Path) -> tuple[dict[str, str], list[str], pd.DataFrame]:
+    """Parse a TRC file: (header key -> value, marker names, data with Frame#, Time, {marker}_X/_Y/_Z)."""
+    path = Path(path)
+    lines = path.read_text().split("\n")
+    if len(lines) < 5 or not lines[0].startswith("PathFileType"):
+        raise ValueError(f"{path}: not a TRC file (first line {lines[0][:40]!r})")
+    header = dict(zip(lines[1].split("\t"), lines[2].split("\t")))
+    markers = [m for m in lines[3].split("\t")[2:] if m]
+    names = ["Frame#", "Time"] + [f"{m}_{a}" for m in markers for a in "XYZ"]
+    rows = [line.split("\t") for line in lines[5:] if line.strip()]
+    if any(len(r) != len(names) for r in rows):
+        raise ValueError(f"{path}: a data line does not have {len(names)} fields")
+    data = pd.DataFrame(rows, columns=names).replace("", "nan").astype(float)
+    data["Frame#"] = data["Frame#"].astype(int)
+    return header, markers, data
+
+
+def export_fps(video_facts: Mapping[str, Mapping[str, Any]]) -> float:
+    """The session's frame rate from the per-camera video facts (landmarks Parquet metadata).
+
+    video_facts: camera -> {"fps": ...}. Cameras that disagree by more than 0.1% are reported.
+    """
+    rates = {camera: float(facts.get("fps") or 0.0) for camera, facts in video_facts.items()}
+    good = {c: r for c, r in rates.items() if r > 0}
+    if not good:
+        raise ValueError(f"no camera reports a frame rate: {rates}")
+    fps = next(iter(good.values()))
+    if any(abs(r - fps) > 1e-3 * fps for r in good.values()):
+        log.warning("cameras report different frame rates %s; the exports use %g", good, fps)
+    return fps
+
+
+def _write_text(path: str | Path, text: str) -> None:
+    """Write atomically: a temporary file in the same folder (created with the umask's permissions,
+    unlike mkstemp's 0600, so the export is as readable as any file the user writes), then rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
