@@ -11,6 +11,8 @@ include: "rules/landmarks.smk"
 include: "rules/association.smk"
 include: "rules/triangulation.smk"
 include: "rules/plots.smk"
+include: "rules/overlays.smk"
+include: "rules/exports.smk"
 include: "rules/evaluation.smk"
 
 

@@ -36,7 +36,10 @@ CODE = {
                                 "hands3d.projection", "hands3d.triangulation", "hands3d.tables"]),
     "triangulation": source_hash(["hands3d.reconstruction", "hands3d.triangulation", "hands3d.projection",
                                   "hands3d.calibration", "hands3d.camera", "hands3d.tables"]),
-    "plots": source_hash(["hands3d.plots"]),
+    "plots": source_hash(["hands3d.plots", "hands3d.exports"]),
+    "overlays": source_hash(["hands3d.overlay", "hands3d.faces", "hands3d.exports", "hands3d.projection",
+                             "hands3d.video", "hands3d.calibration", "hands3d.camera", "hands3d.tables"]),
+    "exports": source_hash(["hands3d.exports", "hands3d.tables"]),
     "evaluation": source_hash(["hands3d.evaluation", "hands3d.summary", "hands3d.projection", "hands3d.tables"]),
 }
 
@@ -81,5 +84,14 @@ def all_outputs(wildcards):
             f"results/{session}/hands3d.parquet",
             f"results/{session}/plots/reprojection_error.png",
             f"results/{session}/evaluation.json",
+            f"results/{session}/plots/track_timeline.png",
+            f"results/{session}/plots/wrist_trajectories.png",
+            f"results/{session}/plots/bone_lengths.png",
         ]
+        if config["overlays"]["enabled"]:
+            outputs += [f"results/{session}/overlay/{camera}.mp4" for camera in cameras_of(session)]
+        if config["exports"]["csv"]:
+            outputs.append(f"results/{session}/exports/hands3d_wide.csv")
+        if config["exports"]["trc"]:
+            outputs.append(f"results/{session}/exports/trc")
     return outputs

@@ -1,4 +1,7 @@
-# Reprojection-error analysis per session.
+# Figures per session, each in the Snakemake report (snakemake --report report.html) under its session.
+
+
+report: "../workflow/report/workflow.rst"
 
 
 rule plot_reprojection_error:
@@ -8,8 +11,8 @@ rule plot_reprojection_error:
         report(
             "results/{session}/plots/reprojection_error.png",
             caption="../workflow/report/reprojection_error.rst",
-            category="Reprojection error",
-            subcategory="{session}",
+            category="{session}",
+            subcategory="Reprojection error",
         ),
     params:
         cameras=lambda wc: cameras_of(wc.session),
@@ -21,3 +24,38 @@ rule plot_reprojection_error:
     threads: 1
     script:
         "../scripts/plot_reprojection_error.py"
+
+
+rule plot_hands:
+    input:
+        tracks="results/{session}/tracks.parquet",
+        hands3d="results/{session}/hands3d.parquet",
+        landmarks=landmark_files,
+    output:
+        timeline=report(
+            "results/{session}/plots/track_timeline.png",
+            caption="../workflow/report/track_timeline.rst",
+            category="{session}",
+            subcategory="Hand tracks",
+        ),
+        wrists=report(
+            "results/{session}/plots/wrist_trajectories.png",
+            caption="../workflow/report/wrist_trajectories.rst",
+            category="{session}",
+            subcategory="Wrist trajectories",
+        ),
+        bones=report(
+            "results/{session}/plots/bone_lengths.png",
+            caption="../workflow/report/bone_lengths.rst",
+            category="{session}",
+            subcategory="Bone lengths",
+        ),
+    params:
+        code=CODE["plots"],
+    log:
+        "logs/plot_hands/{session}.log",
+    benchmark:
+        "benchmarks/plot_hands/{session}.tsv"
+    threads: 1
+    script:
+        "../scripts/plot_hands.py"
