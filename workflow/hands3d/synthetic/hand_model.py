@@ -202,6 +202,8 @@ class HandSolids:
 
     cones_*: tapered capsules ("round cones") from point a (radius ra) to point b (radius rb);
     ellipsoid_*: palm slab, centre (E, 3) and axes (E, 3, 3) (columns = semi-axes vectors).
+    nail_*: finger nails on the back of the distal phalanges, centre (5, 3) and axes (5, 3, 3).
+    palm_normal: (3,) unit palm normal (the palm side of the slab is shaded in a lighter tone).
     """
 
     cone_a: np.ndarray
@@ -210,6 +212,9 @@ class HandSolids:
     cone_rb: np.ndarray
     ellipsoid_center: np.ndarray
     ellipsoid_axes: np.ndarray
+    nail_center: np.ndarray
+    nail_axes: np.ndarray
+    palm_normal: np.ndarray
 
 
 def hand_solids(shape: HandShape, joints: np.ndarray, R: np.ndarray, side: str) -> HandSolids:
@@ -257,9 +262,31 @@ def hand_solids(shape: HandShape, joints: np.ndarray, R: np.ndarray, side: str) 
     ra.append(23.0 * s)
     rb.append(25.0 * s)
 
+    # nails: flat ellipsoids on the dorsal side of each distal phalanx. The fingers flex about the
+    # lateral axis R[:, 0], so the dorsal direction of a phalanx along d is d x R[:, 0]; the thumb's
+    # nail faces away from the palm and outwards (thumb side).
+    nail_c, nail_ax = [], []
+    thumb_side = mirror[0] * R[:, 0]
+    for f in range(5):
+        dip, tip = joints[4 * f + 3], joints[4 * f + 4]
+        d = tip - dip
+        length = np.linalg.norm(d)
+        d = d / max(length, 1e-9)
+        if f == 0:
+            dorsal = -R[:, 2] + 0.9 * thumb_side
+            dorsal = dorsal - (dorsal @ d) * d
+        else:
+            dorsal = np.cross(d, R[:, 0])
+        dorsal = dorsal / max(np.linalg.norm(dorsal), 1e-9)
+        side = np.cross(dorsal, d)
+        r = radii[f, 3]
+        nail_c.append(dip + 0.62 * length * d + 0.74 * r * dorsal)
+        nail_ax.append(np.stack([0.34 * length * d, 0.72 * r * side, 0.3 * r * dorsal], axis=1))
+
     centre = to_world(np.array([-3.0 * s, 48.0 * s, -1.0 * s]))
     axes = R * (np.array([38.0, 48.0, 13.0]) * s)[None, :]
     return HandSolids(
         cone_a=np.asarray(a), cone_b=np.asarray(b), cone_ra=np.asarray(ra), cone_rb=np.asarray(rb),
         ellipsoid_center=centre[None, :], ellipsoid_axes=axes[None, :, :],
+        nail_center=np.asarray(nail_c), nail_axes=np.asarray(nail_ax), palm_normal=R[:, 2].copy(),
     )

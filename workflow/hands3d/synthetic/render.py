@@ -110,6 +110,7 @@ class Solids:
     ell_c: list = field(default_factory=list)
     ell_axes: list = field(default_factory=list)
     ell_col: list = field(default_factory=list)
+    ell_tone: list = field(default_factory=list)
 
     def add_spheres(self, c: np.ndarray, r: np.ndarray, colour: np.ndarray) -> None:
         c = np.atleast_2d(c)
@@ -126,11 +127,15 @@ class Solids:
         self.cone_rb.extend(np.broadcast_to(rb, (len(a),)))
         self.cone_col.extend(np.broadcast_to(colour, (len(a), 4)))
 
-    def add_ellipsoids(self, c: np.ndarray, axes: np.ndarray, colour: np.ndarray) -> None:
+    def add_ellipsoids(self, c: np.ndarray, axes: np.ndarray, colour: np.ndarray,
+                       tone: np.ndarray | None = None) -> None:
+        """tone: (6,) or (E, 6) unit direction + second albedo: the surface whose normal points along
+        the direction takes the second colour (e.g. the lighter palm side); NaN or None for none."""
         c = np.atleast_2d(c)
         self.ell_c.extend(c)
         self.ell_axes.extend(np.asarray(axes).reshape(-1, 3, 3))
         self.ell_col.extend(np.broadcast_to(colour, (len(c), 4)))
+        self.ell_tone.extend(np.broadcast_to(np.full(6, np.nan) if tone is None else tone, (len(c), 6)))
 
     def transformed(self, R: np.ndarray, T: np.ndarray) -> "Solids":
         """The same solids after x -> R x + T (e.g. scene frame -> camera frame)."""
@@ -142,9 +147,11 @@ class Solids:
             out.add_cones(np.asarray(self.cone_a) @ R.T + T, np.asarray(self.cone_b) @ R.T + T,
                           np.asarray(self.cone_ra), np.asarray(self.cone_rb), np.asarray(self.cone_col))
         if self.ell_c:
+            tone = np.array(self.ell_tone, dtype=np.float64)
+            tone[:, :3] = tone[:, :3] @ R.T
             out.add_ellipsoids(np.asarray(self.ell_c) @ R.T + T,
                                np.einsum("ij,njk->nik", R, np.asarray(self.ell_axes)),
-                               np.asarray(self.ell_col))
+                               np.asarray(self.ell_col), tone)
         return out
 
 
@@ -209,7 +216,15 @@ class Rasterizer:
         self._bgz2 = np.ascontiguousarray(self.background_depth[::2, ::2])
 
     def _shade(self, nl: np.ndarray, nv: np.ndarray, rdl: np.ndarray, col: np.ndarray) -> np.ndarray:
-        """Per-pixel n.L, n.V (V = -ray), ray.L (k,) and albedo BGR + specular (4,) -> (k, 3) BGR 0-255."""
+        """Per-pixel n.L, n.V (V = -ray), ray.L (k,) and albedo BGR + specular (4,) or (k, 4)
+        -> (k, 3) BGR 0-255."""
+        if col.ndim == 2:
+            spec = col[:, 3:4]
+            lt = self.lighting
+            lam = np.clip((nl + lt.wrap) * (1.0 / (1.0 + lt.wrap)), 0.0, 1.0)
+            ndh = np.clip((nl + nv) / np.sqrt(np.maximum(2.0 - 2.0 * rdl, 1e-6)), 0.0, 1.0)
+            shade = (lt.ambient + lt.diffuse * lam) * (0.82 + 0.18 * np.clip(nv, 0.0, 1.0))
+            return (255.0 * shade)[:, None] * col[:, :3] + 255.0 * spec * (ndh ** lt.shininess)[:, None]
         lt = self.lighting
         lam = np.clip((nl + lt.wrap) * (1.0 / (1.0 + lt.wrap)), 0.0, 1.0)
         # half vector H = (L + V) / |L + V|, |L + V|^2 = 2 - 2 ray.L
@@ -277,10 +292,12 @@ class Rasterizer:
             c = np.asarray(solids.ell_c, dtype=np.float64)
             A = np.asarray(solids.ell_axes, dtype=np.float64)
             cols = np.asarray(solids.ell_col, dtype=np.float32)
+            tones = np.asarray(solids.ell_tone, dtype=np.float32)
             boxes = _boxes(self.warp, c[:, None, :] + np.einsum("nij,mj->nmi", A, _CUBE))
             for i in range(len(c)):
-                items.append((c[i, 2] - np.linalg.norm(A[i], axis=0).max(), len(items), Ellipsoid(c[i], A[i], L),
-                              boxes[i], cols[i]))
+                tone = None if np.isnan(tones[i]).any() else tones[i]
+                items.append((c[i, 2] - np.linalg.norm(A[i], axis=0).max(), len(items),
+                              Ellipsoid(c[i], A[i], L, tone), boxes[i], cols[i]))
         items.sort(key=lambda it: (it[0], it[1]))
         rays, rdl = (self.warp.rays, self._rdl) if level == 0 else (self._rays2, self._rdl2)
         for _, _, prim, box, col in items:
@@ -296,7 +313,8 @@ class Rasterizer:
             rl = rdl[y0:y1, x0:x1]
             nl, nv = prim.shading_terms(rd, rl, hit)
             zb[hit] = t[hit]
-            img[y0:y1, x0:x1][hit] = self._shade(nl, nv, rl[hit], col)
+            albedo = prim.albedo(col) if isinstance(prim, Ellipsoid) and prim.tone is not None else col
+            img[y0:y1, x0:x1][hit] = self._shade(nl, nv, rl[hit], albedo)
 
     def finish(self, canvas: np.ndarray, noise: np.ndarray | None = None, blur_sigma: float = 0.7) -> np.ndarray:
         """Canvas -> distorted output image (H, W, 3) uint8: remap, optical blur, sensor noise.
@@ -358,10 +376,21 @@ class Sphere:
 class Ellipsoid:
     """Ellipsoid with centre c (3,) and axes A (3, 3) (semi-axis vectors as columns), camera frame."""
 
-    def __init__(self, c: np.ndarray, A: np.ndarray, L: np.ndarray) -> None:
+    def __init__(self, c: np.ndarray, A: np.ndarray, L: np.ndarray, tone: np.ndarray | None = None) -> None:
         self.Ainv = np.linalg.inv(np.asarray(A, dtype=np.float64)).astype(np.float32)
         self.cl = self.Ainv @ np.asarray(c, dtype=np.float32)
         self.L = L
+        self.tone = tone
+
+    def albedo(self, col: np.ndarray) -> np.ndarray:
+        """(k, 4) per-pixel albedo of the last shaded pixels: ``col`` blended towards the tone colour
+        where the normal points along the tone direction."""
+        s = np.clip((self._n @ self.tone[:3] + 0.15) / 0.6, 0.0, 1.0)
+        s = s * s * (3 - 2 * s)
+        out = np.empty((len(s), 4), dtype=np.float32)
+        out[:, :3] = col[:3] + s[:, None] * (self.tone[3:] - col[:3])
+        out[:, 3] = col[3]
+        return out
 
     def intersect(self, rd: np.ndarray) -> np.ndarray:
         """Ray distance (...,) along unit rays ``rd`` (..., 3); NaN where missed."""
@@ -380,7 +409,8 @@ class Ellipsoid:
         return n / (np.linalg.norm(n, axis=-1, keepdims=True) + 1e-12)
 
     def shading_terms(self, rd: np.ndarray, rdl: np.ndarray, hit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        n = self.normals(hit)
+        """n.L and n.V (k,) at the pixels ``hit`` of the last ``intersect``."""
+        self._n = n = self.normals(hit)
         return n @ self.L, -np.einsum("ki,ki->k", n, rd[hit])
 
 

@@ -27,6 +27,9 @@ GENERATOR_VERSION = "1"
 NOISE_SIGMA = 2.2
 #: light direction in the scene frame (towards the light): above, slightly behind the cameras
 LIGHT_SCENE = np.array([-0.25, -0.45, 1.0])
+#: the palm side is lighter and pinker than the back of the hand; nails pinkish white (BGR 0-1)
+PALM_BGR = np.array([0.80, 0.82, 0.98])
+NAIL_BGR = np.array([0.86, 0.86, 0.97])
 
 
 def scene_joints(motion: SceneMotion) -> dict[tuple[int, str], np.ndarray]:
@@ -78,9 +81,13 @@ class SessionRenderer:
         solids = Solids()
         for (person, side), hand in self.motion.hands.items():
             hs = hand_solids(hand.shape, self.joints[(person, side)][frame], hand.pose.R[frame], side)
-            skin = np.append(self.appearance.skin[person], 0.07)
+            tone = self.appearance.skin[person]
+            skin = np.append(tone, 0.07)
+            palm = np.concatenate([hs.palm_normal, np.clip(0.62 * tone + 0.38 * PALM_BGR, 0, 1)])
+            nail = np.append(np.clip(0.55 * tone + 0.45 * NAIL_BGR, 0, 1), 0.25)
             solids.add_cones(hs.cone_a, hs.cone_b, hs.cone_ra, hs.cone_rb, skin)
-            solids.add_ellipsoids(hs.ellipsoid_center, hs.ellipsoid_axes, skin)
+            solids.add_ellipsoids(hs.ellipsoid_center, hs.ellipsoid_axes, skin, palm)
+            solids.add_ellipsoids(hs.nail_center, hs.nail_axes, nail)
         return solids
 
     def frames(self, camera_index: int) -> Iterator[np.ndarray]:
@@ -131,8 +138,12 @@ def synthesize_session(out_dir: str | Path, *, n_frames: int, seed: int, cameras
                 raise OSError(f"camera {camera.name}: cannot open video writer for {tmp}")
             start = time.perf_counter()
             try:
-                for frame in renderer.frames(index):
+                for i, frame in enumerate(renderer.frames(index)):
                     writer.write(frame)
+                    if (i + 1) % 50 == 0 and i + 1 < n_frames:
+                        elapsed = time.perf_counter() - start
+                        log.info("camera %s: %d/%d frames (%.1f frames/s)", camera.name, i + 1, n_frames,
+                                 (i + 1) / max(elapsed, 1e-9))
             finally:
                 writer.release()
             elapsed = time.perf_counter() - start
