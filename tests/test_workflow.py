@@ -82,7 +82,8 @@ def test_triangulation_change_reruns_only_triangulation_and_what_follows(workdir
         jobs = planned_jobs(snakemake(workdir, "-n"))
     finally:
         write_config(workdir)
-    assert jobs == {"triangulate_hands": 1, "plot_reprojection_error": 1, "evaluate_session": 1, "summary": 1, "all": 1}
+    assert jobs == {"triangulate_hands": 1, "plot_reprojection_error": 1, "plot_hands": 1, "overlay_video": 2,
+                    "export_wide_csv": 1, "export_trc": 1, "evaluate_session": 1, "summary": 1, "all": 1}
 
 
 def test_filter_change_changes_the_output(workdir):

@@ -121,6 +121,16 @@ def check_schema(df: pd.DataFrame, kind: str, source: str | Path = "table") -> N
             raise SchemaError(f"{source}: column {column} should be {dtype}, has dtype {found}")
 
 
+def _temporary_beside(path: Path) -> str:
+    """A new temporary file in `path`'s folder, with the permissions an ordinary new file would get."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.fchmod(fd, 0o666 & ~umask)
+    os.close(fd)
+    return tmp
+
+
 def write_table(df: pd.DataFrame, path: str | Path, kind: str, metadata: Mapping[str, Any] | None = None) -> None:
     """Write a documented table to Parquet atomically (temporary file in the same folder, then rename).
 
@@ -139,8 +149,7 @@ def write_table(df: pd.DataFrame, path: str | Path, kind: str, metadata: Mapping
         meta[f"hands3d.{key}".encode()] = json.dumps(value, default=_json_default).encode()
     table = table.replace_schema_metadata(meta)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    tmp = _temporary_beside(path)
     try:
         pq.write_table(table, tmp)
         os.replace(tmp, path)
@@ -183,10 +192,13 @@ def write_json(obj: Any, path: str | Path) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps(_nan_to_none(obj), indent=2, sort_keys=True, default=_json_default)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text + "\n")
-    os.replace(tmp, path)
+    tmp = _temporary_beside(path)
+    try:
+        Path(tmp).write_text(text + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def _nan_to_none(obj: Any) -> Any:
