@@ -142,8 +142,8 @@ def write_table(df: pd.DataFrame, path: str | Path, kind: str, metadata: Mapping
     check_schema(table_df, kind, path)
     table = pa.Table.from_pandas(table_df, preserve_index=False)
     meta = dict(table.schema.metadata or {})
-    meta[b"hands3d.schema"] = kind.encode()
-    meta[b"hands3d.schema_version"] = SCHEMA_VERSION.encode()
+    meta[b"hands3d.schema"] = json.dumps(kind).encode()
+    meta[b"hands3d.schema_version"] = json.dumps(SCHEMA_VERSION).encode()
     meta[b"hands3d.units"] = json.dumps(UNITS.get(kind, {})).encode()
     for key, value in (metadata or {}).items():
         meta[f"hands3d.{key}".encode()] = json.dumps(value, default=_json_default).encode()
