@@ -347,9 +347,6 @@ def _split_cones(pa, pb, ra, rb, cols, max_len_mm: float = 90.0):
             ra[idx] + s0 * (rb[idx] - ra[idx]), ra[idx] + s1 * (rb[idx] - ra[idx]), cols[idx])
 
 
-_INF = np.float32(np.inf)
-
-
 class Sphere:
     """Sphere (camera frame, mm); rays start at the origin."""
 

@@ -283,7 +283,6 @@ def make_motion(rng: np.random.Generator, n_frames: int, fps: float) -> SceneMot
 
     hands = {}
     for person, side in HAND_KEYS:
-        fx = _facing(person)
         anchor = _anchor(person, side)
         wrist = np.empty((n_frames, 3))
         wrist[:, 0] = anchor[0] + _sum_of_sines(rng, t_s, 45.0)
@@ -297,10 +296,11 @@ def make_motion(rng: np.random.Generator, n_frames: int, fps: float) -> SceneMot
         hands[(person, side)] = dict(wrist=wrist, roll=roll, pitch=pitch, yaw=yaw, flex=flex, abd=abd, opp=opp,
                                      scale=scale)
 
-    def blend(key, name, target, weight):
+    def blend(key: tuple[int, str], name: str, target, weight: np.ndarray) -> None:
+        """Move one motion channel of a hand towards ``target`` with the event weight (F,)."""
         h = hands[key]
-        h[name] = (1 - weight[:, None] if h[name].ndim == 2 else 1 - weight) * h[name] + \
-            (weight[:, None] if h[name].ndim == 2 else weight) * target
+        wgt = weight.reshape((-1,) + (1,) * (h[name].ndim - 1))
+        h[name] = (1 - wgt) * h[name] + wgt * target
 
     # reach / handover: person 0 Right, palm up, to the partner's side; partner's Left comes over it
     wr = w["reach"]

@@ -16,8 +16,8 @@ from hands3d.calibration import write_opencv_yaml
 from hands3d.camera import Camera
 from hands3d.synthetic.hand_model import forward_kinematics, hand_solids
 from hands3d.synthetic.render import Lighting, Rasterizer, Solids, lens_warp
-from hands3d.synthetic.scene import (HAND_KEYS, SceneMotion, SceneRig, arm_solids, make_appearance, torso_solids,
-                                     make_motion, make_rig, render_room, Appearance)
+from hands3d.synthetic.scene import (HAND_KEYS, Appearance, SceneMotion, SceneRig, arm_solids, make_appearance,
+                                     make_motion, make_rig, render_room, torso_solids)
 from hands3d.tables import write_table
 
 log = logging.getLogger(__name__)
