@@ -347,6 +347,13 @@ def _split_cones(pa, pb, ra, rb, cols, max_len_mm: float = 90.0):
             ra[idx] + s0 * (rb[idx] - ra[idx]), ra[idx] + s1 * (rb[idx] - ra[idx]), cols[idx])
 
 
+def _inv3(A: np.ndarray) -> np.ndarray:
+    """Inverse of a (3, 3) matrix by the adjugate (avoids LAPACK's per-call overhead)."""
+    a, b, c = A[:, 0], A[:, 1], A[:, 2]
+    bc, ca, ab = np.cross(b, c), np.cross(c, a), np.cross(a, b)
+    return np.stack([bc, ca, ab]) / float(a @ bc)
+
+
 class Sphere:
     """Sphere (camera frame, mm); rays start at the origin."""
 
@@ -374,7 +381,7 @@ class Ellipsoid:
     """Ellipsoid with centre c (3,) and axes A (3, 3) (semi-axis vectors as columns), camera frame."""
 
     def __init__(self, c: np.ndarray, A: np.ndarray, L: np.ndarray, tone: np.ndarray | None = None) -> None:
-        self.Ainv = np.linalg.inv(np.asarray(A, dtype=np.float64)).astype(np.float32)
+        self.Ainv = _inv3(np.asarray(A, dtype=np.float64)).astype(np.float32)
         self.cl = self.Ainv @ np.asarray(c, dtype=np.float32)
         self.L = L
         self.tone = tone

@@ -161,9 +161,6 @@ def synthesize_session(out_dir: str | Path, *, n_frames: int, seed: int, cameras
             "world_frame": f"camera {cameras[0]} (mm)", "cameras": list(cameras), "seed": int(seed),
             "n_frames": int(n_frames), "fps": float(fps), "generator": f"hands3d.synthetic v{GENERATOR_VERSION}",
         })
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # the table writer's temporary file is private (0600)
         for tmp, final in finals:
             os.replace(tmp, final)
     except BaseException:
