@@ -215,7 +215,8 @@ class StereoCandidates:
 
     row_a, row_b: (P,) detection rows; frame: (P,); points: (P, 21, 3); cost: (P,) median landmark
     reprojection error px (inf if inadmissible); side_vote: (P,) in [-1, 1], the clipped
-    :func:`hands3d.handedness.chirality` of the triangulated hand (> 0 right).
+    :func:`hands3d.handedness.chirality` of the triangulated hand (> 0 right), 0 when the two views'
+    MediaPipe labels disagree.
     bounds: frame -> (start, stop) slice of the frame's pairs.
     """
 
@@ -255,6 +256,9 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     stops = np.r_[starts[1:], n]
     bounds = {int(frame[s]): (int(s), int(e)) for s, e in zip(starts, stops)}
     side_vote = np.nan_to_num(np.clip(chirality(points) / params.side_evidence_scale, -1.0, 1.0))
+    # When the two views' MediaPipe labels disagree, one view is often a mirror-image fit (MediaPipe took a
+    # left hand for a right one and placed thumb and pinky accordingly): that pair's geometry cannot vote.
+    side_vote[(view_a.label[row_a] * view_b.label[row_b]) < 0] = 0.0
     return StereoCandidates(row_a, row_b, frame, points, cost, side_vote, bounds)
 
 
@@ -375,6 +379,7 @@ class _Tracker:
                     self.tracks.append(track)
                 track.update_stereo(t, hands[q], p.position_smoothing, p.velocity_smoothing, p.velocity_decay)
                 track.side_votes += float(self.cand.side_vote[k])
+                track.stereo_votes.append(float(self.cand.side_vote[k]))
                 track.observations += [(t, 0, int(rows[0][i])), (t, 1, int(rows[1][j]))]
                 self.used[0][rows[0][i]] = True
                 self.used[1][rows[1][j]] = True
@@ -579,14 +584,14 @@ def _person_of_tracks(groups: list[list[Track]], cameras: Sequence[Camera], para
 
 
 def _side_score(tracks: Sequence[Track], views: list[ViewDetections], params: AssociationParams) -> float:
-    evidence = np.concatenate([chirality(np.array(tr.stereo_joints)) for tr in tracks])
+    votes = np.concatenate([np.asarray(tr.stereo_votes, dtype=np.float64) for tr in tracks])
     labels, scores = [], []
     for tr in tracks:
         for _, c, row in tr.observations:
             labels.append(views[c].label[row])
             scores.append(views[c].score[row])
-    return side_from_evidence(evidence, np.array(labels), np.array(scores),
-                              evidence_scale=params.side_evidence_scale, label_weight=params.side_label_weight)[1]
+    return side_from_evidence(votes, np.array(labels), np.array(scores), evidence_scale=1.0,
+                              label_weight=params.side_label_weight)[1]
 
 
 def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],

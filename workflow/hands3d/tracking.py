@@ -71,6 +71,7 @@ class Track:
     ray_uncertainty_mm: float = 0.0
     ray_view: int = -1  # the view whose ray it is (-1: none)
     side_votes: float = 0.0  # running sum of per-frame left/right votes (> 0 right)
+    stereo_votes: list[float] = field(default_factory=list)  # the vote of each triangulated frame
 
     @property
     def n_stereo(self) -> int:
