@@ -248,14 +248,20 @@ class Rasterizer:
             z2 = self._bgz2.copy()
             self.draw(img2, z2, coarse, level=1)
             covered = z2 < self._bgz2
-            if covered.any():
+            rows = np.flatnonzero(covered.any(axis=1))
+            if rows.size:
+                cols = np.flatnonzero(covered.any(axis=0))
+                r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
                 hc, wc = zbuf.shape
-                up = np.repeat(np.repeat(covered, 2, axis=0), 2, axis=1)[:hc, :wc]
-                z_up = np.repeat(np.repeat(z2, 2, axis=0), 2, axis=1)[:hc, :wc]
-                col_up = cv2.resize(img2, (2 * img2.shape[1], 2 * img2.shape[0]),
-                                    interpolation=cv2.INTER_LINEAR)[:hc, :wc]
-                np.copyto(zbuf, z_up, where=up)
-                np.copyto(img, col_up, where=up[..., None])
+                y0, y1, x0, x1 = 2 * r0, min(2 * r1, hc), 2 * c0, min(2 * c1, wc)
+                size = (2 * (c1 - c0), 2 * (r1 - r0))
+                # nearest for the mask and depth (exact pixel replication), linear for the colour
+                up = cv2.resize(covered[r0:r1, c0:c1].view(np.uint8), size,
+                                interpolation=cv2.INTER_NEAREST)[:y1 - y0, :x1 - x0]
+                z_up = cv2.resize(z2[r0:r1, c0:c1], size, interpolation=cv2.INTER_NEAREST)[:y1 - y0, :x1 - x0]
+                col_up = cv2.resize(img2[r0:r1, c0:c1], size, interpolation=cv2.INTER_LINEAR)[:y1 - y0, :x1 - x0]
+                cv2.copyTo(z_up, up, zbuf[y0:y1, x0:x1])
+                cv2.copyTo(col_up, up, img[y0:y1, x0:x1])
         self.draw(img, zbuf, solids)
         return img
 
@@ -321,7 +327,7 @@ class Rasterizer:
 
         noise: (H, W, 3) int16 (or None) added after the blur.
         """
-        out = cv2.remap(np.clip(canvas, 0, 255).astype(np.uint8), self.warp.map1, self.warp.map2,
+        out = cv2.remap(cv2.convertScaleAbs(canvas), self.warp.map1, self.warp.map2,
                         cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         if blur_sigma > 0:
             out = cv2.GaussianBlur(out, (0, 0), blur_sigma)
