@@ -212,27 +212,29 @@ class Rasterizer:
         # half-resolution level (every other canvas pixel) for large, smooth solids
         self._rays2 = np.ascontiguousarray(warp.rays[::2, ::2])
         self._rdl2 = np.ascontiguousarray(self._rdl[::2, ::2])
+        self._refresh_half_resolution()
+
+    def _refresh_half_resolution(self) -> None:
         self._bg2 = np.ascontiguousarray(self.background[::2, ::2])
         self._bgz2 = np.ascontiguousarray(self.background_depth[::2, ::2])
 
+    def add_static(self, solids: Solids) -> None:
+        """Draw solids that never move (e.g. torsos) into the background once."""
+        self.draw(self.background, self.background_depth, solids)
+        self._refresh_half_resolution()
+
     def _shade(self, nl: np.ndarray, nv: np.ndarray, rdl: np.ndarray, col: np.ndarray) -> np.ndarray:
-        """Per-pixel n.L, n.V (V = -ray), ray.L (k,) and albedo BGR + specular (4,) or (k, 4)
-        -> (k, 3) BGR 0-255."""
-        if col.ndim == 2:
-            spec = col[:, 3:4]
-            lt = self.lighting
-            lam = np.clip((nl + lt.wrap) * (1.0 / (1.0 + lt.wrap)), 0.0, 1.0)
-            ndh = np.clip((nl + nv) / np.sqrt(np.maximum(2.0 - 2.0 * rdl, 1e-6)), 0.0, 1.0)
-            shade = (lt.ambient + lt.diffuse * lam) * (0.82 + 0.18 * np.clip(nv, 0.0, 1.0))
-            return (255.0 * shade)[:, None] * col[:, :3] + 255.0 * spec * (ndh ** lt.shininess)[:, None]
+        """Per-pixel n.L, n.V (V = -ray), ray.L (k,) and albedo BGR + specular, (4,) or per pixel
+        (k, 4) -> (k, 3) BGR 0-255."""
         lt = self.lighting
         lam = np.clip((nl + lt.wrap) * (1.0 / (1.0 + lt.wrap)), 0.0, 1.0)
         # half vector H = (L + V) / |L + V|, |L + V|^2 = 2 - 2 ray.L
         ndh = np.clip((nl + nv) / np.sqrt(np.maximum(2.0 - 2.0 * rdl, 1e-6)), 0.0, 1.0)
         shade = (lt.ambient + lt.diffuse * lam) * (0.82 + 0.18 * np.clip(nv, 0.0, 1.0))
-        out = (255.0 * shade)[:, None] * col[:3]
-        if col[3] > 0:
-            out += (255.0 * col[3] * ndh ** lt.shininess)[:, None]
+        albedo, spec = (col[:3], col[3]) if col.ndim == 1 else (col[:, :3], col[:, 3])
+        out = (255.0 * shade)[:, None] * albedo
+        if np.any(spec > 0):
+            out += (255.0 * spec * ndh ** lt.shininess)[:, None]
         return out
 
     def render(self, solids: Solids, coarse: Solids | None = None) -> np.ndarray:
@@ -260,6 +262,7 @@ class Rasterizer:
                                 interpolation=cv2.INTER_NEAREST)[:y1 - y0, :x1 - x0]
                 z_up = cv2.resize(z2[r0:r1, c0:c1], size, interpolation=cv2.INTER_NEAREST)[:y1 - y0, :x1 - x0]
                 col_up = cv2.resize(img2[r0:r1, c0:c1], size, interpolation=cv2.INTER_LINEAR)[:y1 - y0, :x1 - x0]
+                up &= (z_up < zbuf[y0:y1, x0:x1]).view(np.uint8)
                 cv2.copyTo(z_up, up, zbuf[y0:y1, x0:x1])
                 cv2.copyTo(col_up, up, img[y0:y1, x0:x1])
         self.draw(img, zbuf, solids)

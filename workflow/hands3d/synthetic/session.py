@@ -99,7 +99,7 @@ class SessionRenderer:
         colour, depth = render_room(warp.rays, R, T, self.appearance, rng)
         light = R @ (LIGHT_SCENE / np.linalg.norm(LIGHT_SCENE))
         raster = Rasterizer(warp, colour, depth, Lighting(to_light=light))
-        raster.draw(raster.background, raster.background_depth, torso_solids(self.motion, self.appearance).transformed(R, T))
+        raster.add_static(torso_solids(self.motion, self.appearance).transformed(R, T))
         w, h = camera.image_size
         pad = 64
         noise_field = np.clip(np.round(rng.normal(0.0, NOISE_SIGMA, (h + pad, w + pad, 3))), -8, 8).astype(np.int16)
