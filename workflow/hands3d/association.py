@@ -104,7 +104,7 @@ class AssociationParams:
     side_evidence_scale: float = 0.15  # chirality giving a full vote for one frame
     side_label_weight: float = 0.5  # MediaPipe label weight, in frames of evidence (a tie-breaker)
     side_min_evidence: float = 3.0  # |side score| above which two tracklets are confidently of one side
-    side_mismatch_mm: float = 80.0  # ranks a track lower when the hand's geometry contradicts the track's side
+    side_mismatch_mm: float = 40.0  # added to a hand-to-track distance when its geometry contradicts the track's side
 
     def __post_init__(self) -> None:
         bad = [f.name for f in fields(self)
@@ -393,10 +393,10 @@ class _Tracker:
                      ) -> dict[int, tuple[int, float]]:
         """Triangulated hands -> active tracks: {pair q: (track slot, slide along the track's ray in mm)}.
 
-        Hungarian on the 3D distance; the gate applies to the distance after a one-view track's slide along
-        its ray, the ranking also counts the slide, the gap and a side mismatch (one frame's geometry may
-        be wrong when MediaPipe fitted the mirror hand, so the side only ranks, it does not gate). A track
-        seen by one view only also needs the pair's detection in that view within the one-view gate.
+        Hungarian on the 3D distance after a one-view track's slide along its ray, plus the slide (times
+        ``slide_penalty``) and a side mismatch (the pair's side vote against the track's side so far); the
+        gate applies to that sum, the ranking also counts the gap. A track seen by one view only also needs
+        the pair's detection in that view within the one-view gate.
         """
         p = self.p
         if not active:
@@ -404,8 +404,9 @@ class _Tracker:
         distance, slide = _track_distance(hands, predicted, active, p.mono_depth_max_mm)
         votes = np.array([self.cand.side_vote[k] for _, _, k in pairs])
         track_side = np.tanh(np.array([tr.side_votes for tr in active]) / p.side_min_evidence)
-        ranked = (distance + p.side_mismatch_mm * np.maximum(0.0, -votes[:, None] * track_side[None, :])
-                  + p.slide_penalty * np.abs(slide) + p.gap_penalty_mm * np.maximum(gaps - 1, 0)[None, :])
+        gated = (distance + p.side_mismatch_mm * np.maximum(0.0, -votes[:, None] * track_side[None, :])
+                 + p.slide_penalty * np.abs(slide))
+        ranked = gated + p.gap_penalty_mm * np.maximum(gaps - 1, 0)[None, :]
         gate = self._gate(p.track_gate_mm, p.track_gate_growth_mm, p.track_gate_max_mm, gaps)[None, :]
         # a one-view track knows where the hand is in that view: the pair's detection there must be within
         # the one-view gate of the track's projection
@@ -415,7 +416,7 @@ class _Tracker:
                 det = np.array([pair[tr.ray_view] for pair in pairs])
                 far = dist2d[tr.ray_view][k, det] > mono_gate[k]
                 ranked[far, k] = np.inf
-        matched = dict(assign(ranked, gate + (ranked - distance)))
+        matched = dict(assign(ranked, gate + (ranked - gated)))
         return {q: (k, float(slide[q, k])) for q, k in matched.items()}
 
     def _pair(self, t: int, active: list[Track], rows: list[np.ndarray], dist2d: list[np.ndarray]
