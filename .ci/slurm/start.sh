@@ -28,11 +28,12 @@ for package in "${PACKAGES[@]}"; do
 done
 if ((${#missing[@]})); then
     log "installing ${missing[*]}"
-    timeout 300 apt-get update -q >"${TMPDIR:-/tmp}/hands3d-slurm-apt.log" 2>&1
-    # Debian's maintainer scripts do not start the daemons here (no init system); this script does.
-    DEBIAN_FRONTEND=noninteractive timeout 600 apt-get install -y -q --no-install-recommends \
-        "${missing[@]}" >>"${TMPDIR:-/tmp}/hands3d-slurm-apt.log" 2>&1 ||
-        { tail -20 "${TMPDIR:-/tmp}/hands3d-slurm-apt.log"; exit 1; }
+    apt_log=${TMPDIR:-/tmp}/hands3d-slurm-apt.log
+    # The packages' scripts start no daemon on these machines (no init system, policy-rc.d says no);
+    # one that did would be caught by the check below.
+    { timeout 300 apt-get update -q &&
+        DEBIAN_FRONTEND=noninteractive timeout 600 apt-get install -y -q --no-install-recommends \
+            "${missing[@]}"; } >"$apt_log" 2>&1 || { tail -20 "$apt_log" >&2; exit 1; }
 fi
 
 # A cluster of an earlier run (for example one killed before its trap ran) is stopped first.
