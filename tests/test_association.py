@@ -17,6 +17,7 @@ from hands3d.association import AssociationParams, associate
 from hands3d.baselines import associate_detection_order, associate_oracle
 from hands3d.camera import Camera
 from hands3d.handedness import chirality
+from hands3d.tracking import Track, merge_overlapping
 
 WIDTH, HEIGHT = 1280, 720
 
@@ -428,3 +429,40 @@ def test_third_camera_joins_the_stereo_hands():
     s = score(tracks, truth)
     assert s["wrong"] == 0 and s["coverage"] > 0.95
     assert (tracks["camera"] == "FC3").sum() >= 0.95 * (truth["camera"] == "FC3").sum()
+
+
+def _track_from(index: int, joints: np.ndarray, stereo: range, mono: range, mono_view: int,
+                pixels: list[list[np.ndarray]]) -> Track:
+    """A Track holding `joints` (F, 21, 3) as triangulated in `stereo` frames and seen by one view in `mono`."""
+    first = min(list(stereo) + list(mono))
+    track = Track(index=index, joints=joints[first], velocity=np.zeros(3), first_frame=first,
+                  last_frame=max(list(stereo) + list(mono)))
+    for f in sorted(set(stereo) | set(mono)):
+        views = (0, 1) if f in stereo else (mono_view,)
+        for c in views:
+            pixels[c].append(project_cv2(joints[f], CAMERAS[c]))
+            track.observations.append((f, c, len(pixels[c]) - 1))
+        if f in stereo:
+            track.stereo_frames.append(f)
+            track.stereo_joints.append(joints[f])
+            track.stereo_votes.append(1.0)
+    return track
+
+
+def test_overlapping_tracks_of_one_hand_merge_but_two_hands_do_not():
+    hands = scene(40, seed=16)
+    # one hand: track a triangulated in 0-14, then seen by camera 1 only in 15-29 (every other frame);
+    # track b started by pairs of the same hand in the other frames from 16 on
+    pixels: list[list[np.ndarray]] = [[], []]
+    a = _track_from(0, hands["0/Right"], range(0, 15), range(15, 30, 2), 0, pixels)
+    b = _track_from(1, hands["0/Right"], range(16, 40, 2), range(0), 0, pixels)
+    # another hand, interleaved in the same way with a
+    c = _track_from(2, hands["1/Left"], range(16, 40, 2), range(0), 0, pixels)
+    arrays = [np.array(p) for p in pixels]
+    kw = dict(max_gap_frames=15, gate_px=60.0, growth_px=8.0, min_side_evidence=3.0, min_agreement=0.6)
+    merged = merge_overlapping([a, b], CAMERAS, arrays, [15.0, 12.0], **kw)
+    assert len(merged) == 1 and merged[0].n_stereo == 15 + 12
+    assert merged[0].stereo_frames == sorted(merged[0].stereo_frames)
+    a2 = _track_from(0, hands["0/Right"], range(0, 15), range(15, 30, 2), 0, pixels)
+    arrays = [np.array(p) for p in pixels]
+    assert len(merge_overlapping([a2, c], CAMERAS, arrays, [15.0, 12.0], **kw)) == 2

@@ -10,29 +10,41 @@ Method (issue 3), per frame ``t``:
    MediaPipe labels disagree (a weak prior), plus ``conflict_weight`` times the 2D track conflict: how much
    worse one existing track explains both detections than the best track of each detection explains it
    alone (distances to the tracks' predicted projections, capped at ``mono_gate_px``). The conflict is
-   about 0 for a true pair or a new hand and large for a "ghost" that joins two different tracked hands.
-   Only confirmed tracks (``min_track_frames`` triangulated frames) count in the conflict.
-   A globally optimal assignment (Hungarian, with "unpaired" options) keeps a pair only when its cost is
-   below ``cross_view_gate_px``: a hand seen by one camera only is never forced onto another hand.
+   about 0 for a true pair or a new hand and large for a "ghost" that joins two different tracked hands;
+   only confirmed tracks (``min_track_frames`` triangulated frames) count. A globally optimal assignment
+   (Hungarian, with "unpaired" options) keeps a pair only when its cost is below ``cross_view_gate_px``:
+   a hand seen by one camera only is never forced onto another hand.
 2. Tracks in 3D. Each pair is a triangulated hand; pairs are assigned to the tracks' predicted hands
-   (alpha-beta constant-velocity model of the centroid, shape carried along) by the Hungarian method on
-   the median joint distance, gated by ``track_gate_mm`` growing by ``track_gate_growth_mm`` per missed
-   frame. Unmatched pairs start new tracks.
-3. One-view detections. Detections not in a pair attach to tracks not updated in this frame by the median
-   2D distance to the track's predicted projection (Hungarian per camera, gate ``mono_gate_px`` growing by
-   ``mono_gate_growth_px`` per missed frame); such a track moves at its predicted depth. A track keeps at
-   most one one-view detection per frame, and only confirmed tracks take them. Extra cameras (V > 2) join a stereo hand when its projection
+   (alpha-beta constant-velocity model of the centroid, ``position_smoothing``, ``velocity_smoothing``,
+   ``velocity_decay``; the hand's shape is carried along) by the Hungarian method on the median joint
+   distance. The gate (``track_gate_mm`` growing by ``track_gate_growth_mm`` per missed frame up to
+   ``track_gate_max_mm``) applies to that distance plus ``side_mismatch_mm`` times the contradiction
+   between the pair's left/right vote and the track's side so far, plus ``slide_penalty`` times the slide
+   below; the ranking also adds ``gap_penalty_mm`` per missed frame. Unmatched pairs start new tracks.
+3. One-view detections. Detections not in a pair attach to confirmed tracks not updated in this frame by
+   the median 2D distance to the track's predicted projection (Hungarian per camera, gate ``mono_gate_px``
+   growing by ``mono_gate_growth_px`` per missed frame); a track takes at most one per frame. Such a track
+   follows the image at its predicted depth and stops extrapolating along the viewing ray; its position
+   along that ray becomes uncertain by ``mono_depth_growth_mm`` per frame (up to ``mono_depth_max_mm``).
+   When another view or a pair sees the hand again, the track may slide along that ray to meet it (at a
+   cost of ``slide_penalty`` mm, or px, per mm), and a pair only joins a one-view track if its detection
+   in that view is within the one-view gate. Extra cameras (V > 2) join a stereo hand whose projection
    fits within ``landmark_gate_px``.
 4. Offline: a track survives ``max_gap_frames`` frames without detections; tracks with fewer than
-   ``min_track_frames`` triangulated frames are dropped; tracklets of one hand separated by a longer gap
-   are stitched (Hungarian on ends x starts, ``stitch_*``); tracks are extended backwards in time with
-   one-view detections before their first triangulated frame.
-5. Side per track from 3D geometry (:mod:`hands3d.handedness`), MediaPipe's label as tie-breaker.
+   ``min_track_frames`` triangulated frames are dropped; tracks that overlap in time without ever holding
+   detections of the same camera in the same frame, and whose detections lie where the other's hand
+   projects (within the one-view gate), are merged (``merge_overlapping``: one hand that got a second
+   track while its first one had lost its depth); tracklets of one hand separated by a gap are stitched
+   (Hungarian on ends x starts, ``stitch_*``); tracks are extended backwards in time with one-view
+   detections before their first triangulated frame (``extend_backward``).
+5. Side per track (:mod:`hands3d.handedness`): each triangulated frame votes with its 3D chirality
+   (``side_evidence_scale`` gives a full vote), except when the two views' MediaPipe labels disagree (one
+   of them is then often a mirror-image fit); MediaPipe's labels only break ties (``side_label_weight``).
 6. Person per track: each person's hands live on their own side of the table, and a hand points away from
    its owner, so the "forearm anchor" (wrist moved ``forearm_mm`` back against the wrist->middle-MCP
    direction) of one person's hands clusters far from the other's. Tracks are split in two along the
    principal axis of all anchors (1D two-means, weighted by frames). Person 0 is the person whose hands
-   (median wrist over the session) are nearer to camera 1's centre.
+   (median wrist over the session) are nearer to camera 1's centre. Two persons are assumed.
 
 hand_id is numbered 0..n-1 in order of first appearance (frame, then camera order, then detection).
 Only the first two cameras form pairs; hands seen by no pair of the first two cameras are not tracked.
@@ -51,12 +63,13 @@ import pandas as pd
 from hands3d.camera import Camera
 from hands3d.handedness import chirality, side_from_evidence
 from hands3d.projection import project, undistort_normalized
-from hands3d.tracking import Track, assign, stitch_tracks
+from hands3d.tracking import Track, assign, merge_overlapping, nanmedian_last, stitch_tracks
 from hands3d.triangulation import triangulate
 
 log = logging.getLogger(__name__)
 
-__all__ = ["AssociationParams", "associate", "ViewDetections", "load_views", "empty_tracks", "TRACK_COLUMNS"]
+__all__ = ["AssociationParams", "associate", "ViewDetections", "load_views", "empty_tracks", "nanmedian_last",
+           "TRACK_COLUMNS"]
 
 N_LANDMARKS = 21
 PALM_MCPS = (5, 9, 13, 17)
@@ -98,13 +111,15 @@ class AssociationParams:
     stitch_max_gap_frames: int = 100  # longest gap bridged between two tracklets of one hand
     stitch_gate_mm: float = 150.0  # centroid distance allowed across a gap ...
     stitch_speed_mm: float = 10.0  # ... plus this per gap frame
+    merge_overlapping: bool = True  # merge tracks that overlap in time but agree in 2D (one hand, two tracks)
+    merge_min_agreement: float = 0.6  # fraction of each one's detections that must lie on the other's hand
     extend_backward: bool = True  # attach one-view detections before a track's first triangulated frame
     # person and side
     forearm_mm: float = 250.0  # wrist-to-anchor distance for the person of a hand
     side_evidence_scale: float = 0.15  # chirality giving a full vote for one frame
     side_label_weight: float = 0.5  # MediaPipe label weight, in frames of evidence (a tie-breaker)
     side_min_evidence: float = 3.0  # |side score| above which two tracklets are confidently of one side
-    side_mismatch_mm: float = 40.0  # added to a hand-to-track distance when its geometry contradicts the track's side
+    side_mismatch_mm: float = 40.0  # added to a hand-to-track distance whose side contradicts the track's
 
     def __post_init__(self) -> None:
         bad = [f.name for f in fields(self)
@@ -113,7 +128,7 @@ class AssociationParams:
             raise ValueError(f"association: settings must not be negative: {bad}")
         if not 1 <= self.min_landmarks <= N_LANDMARKS:
             raise ValueError(f"association: min_landmarks must be in 1..{N_LANDMARKS}, got {self.min_landmarks}")
-        for name in ("position_smoothing", "velocity_smoothing", "velocity_decay"):
+        for name in ("position_smoothing", "velocity_smoothing", "velocity_decay", "merge_min_agreement"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"association: {name} must be in [0, 1], got {getattr(self, name)}")
         if self.cross_view_gate_px <= 0 or self.min_palm_mm >= self.max_palm_mm or self.side_evidence_scale <= 0:
@@ -260,15 +275,6 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     # left hand for a right one and placed thumb and pinky accordingly): that pair's geometry cannot vote.
     side_vote[(view_a.label[row_a] * view_b.label[row_b]) < 0] = 0.0
     return StereoCandidates(row_a, row_b, frame, points, cost, side_vote, bounds)
-
-
-def nanmedian_last(x: np.ndarray) -> np.ndarray:
-    """Median over the last axis ignoring NaN (NaN where all are NaN); a fast np.nanmedian(x, axis=-1)."""
-    x = np.sort(x, axis=-1)  # NaN sorts last
-    n = np.sum(~np.isnan(x), axis=-1)
-    lo = np.take_along_axis(x, np.maximum((n - 1) // 2, 0)[..., None], axis=-1)[..., 0]
-    hi = np.take_along_axis(x, np.maximum(n // 2, 0)[..., None], axis=-1)[..., 0]
-    return np.where(n > 0, 0.5 * (lo + hi), np.nan)
 
 
 def _median_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -471,7 +477,8 @@ class _Tracker:
                      dist2d: list[np.ndarray], slides: list[np.ndarray], updated: set[int]) -> None:
         p = self.p
         # tentative tracks (fewer than min_track_frames triangulated frames) do not take one-view detections
-        waiting = [k for k, tr in enumerate(active) if tr.index not in updated and tr.n_stereo >= p.min_track_frames]
+        waiting = [k for k, tr in enumerate(active)
+                   if tr.index not in updated and tr.n_stereo >= p.min_track_frames]
         if not waiting:
             return
         gate = self._gate(p.mono_gate_px, p.mono_gate_growth_px, p.mono_gate_max_px, gaps[waiting])
@@ -486,7 +493,8 @@ class _Tracker:
                 score = cost[r, col] / gate[r]
                 k = waiting[r]
                 if k not in best or score < best[k][0]:
-                    best[k] = (score, c, int(free_rows[col]), float(slides[c][waiting][r, np.flatnonzero(free)[col]]))
+                    slide = float(slides[c][k, np.flatnonzero(free)[col]])
+                    best[k] = (score, c, int(free_rows[col]), slide)
         for k, (_, c, row, slide) in best.items():
             track = active[k]
             view = self.views[c]
@@ -624,6 +632,12 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
     if not kept:
         log.info("association: no track with >= %d triangulated frames", params.min_track_frames)
         return empty_tracks()
+    if params.merge_overlapping:
+        kept = merge_overlapping(kept, cameras, [v.pixels for v in views],
+                                 [_side_score([tr], views, params) for tr in kept],
+                                 max_gap_frames=params.max_gap_frames, gate_px=params.mono_gate_px,
+                                 growth_px=params.mono_gate_growth_px, min_side_evidence=params.side_min_evidence,
+                                 min_agreement=params.merge_min_agreement)
     side_scores = [_side_score([tr], views, params) for tr in kept]
     groups_idx = stitch_tracks(kept, side_scores, max_gap_frames=params.stitch_max_gap_frames,
                                gate_mm=params.stitch_gate_mm, speed_mm=params.stitch_speed_mm,

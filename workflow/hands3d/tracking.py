@@ -15,12 +15,22 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from hands3d.camera import Camera
+from hands3d.projection import project
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Track", "assign", "stitch_tracks"]
+__all__ = ["Track", "assign", "stitch_tracks", "merge_overlapping", "nanmedian_last"]
 
 _BIG = 1e9
+
+
+def nanmedian_last(x: np.ndarray) -> np.ndarray:
+    """Median over the last axis ignoring NaN (NaN where all are NaN); a fast np.nanmedian(x, axis=-1)."""
+    x = np.sort(x, axis=-1)  # NaN sorts last
+    n = np.sum(~np.isnan(x), axis=-1)
+    lo = np.take_along_axis(x, np.maximum((n - 1) // 2, 0)[..., None], axis=-1)[..., 0]
+    hi = np.take_along_axis(x, np.maximum(n // 2, 0)[..., None], axis=-1)[..., 0]
+    return np.where(n > 0, 0.5 * (lo + hi), np.nan)
 
 
 def assign(cost: np.ndarray, gate: np.ndarray | float) -> list[tuple[int, int]]:
@@ -172,13 +182,16 @@ def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_fr
     end_c = np.array([_centroid(t.stereo_joints[-1]) for t in tracks])
     start_c = np.array([_centroid(t.stereo_joints[0]) for t in tracks])
     side = np.asarray(sides, dtype=np.float64)
-    gap = starts[None, :] - ends[:, None]  # (end of a, start of b)
+    gap = starts[None, :] - ends[:, None]  # (end of a, start of b): the tracklets must not overlap
+    # the centroids are those of the last / first triangulated frames: the motion allowance counts from them
+    stereo_gap = np.array([t.stereo_frames[0] for t in tracks])[None, :] - np.array(
+        [t.stereo_frames[-1] for t in tracks])[:, None]
     dist = np.linalg.norm(end_c[:, None, :] - start_c[None, :, :], axis=-1)
     opposite = (np.abs(side[:, None]) >= min_side_evidence) & (np.abs(side[None, :]) >= min_side_evidence) & (
         np.sign(side[:, None]) != np.sign(side[None, :]))
     ok = (gap > 0) & (gap <= max_gap_frames) & ~opposite & np.isfinite(dist)
     cost = np.where(ok, dist, np.inf)
-    links = assign(cost, gate_mm + speed_mm * np.maximum(gap, 0))
+    links = assign(cost, gate_mm + speed_mm * np.maximum(stereo_gap, 0))
     nxt = {a: b for a, b in links}
     has_prev = {b for _, b in links}
     groups = []
@@ -192,3 +205,104 @@ def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_fr
     if links:
         log.info("stitched %d tracklet gap(s): %d tracklets -> %d hands", len(links), n, len(groups))
     return groups
+
+
+def _agreement(a: Track, b: Track, cameras: Sequence[Camera], pixels: Sequence[np.ndarray], max_gap_frames: int,
+               gate_px: float, growth_px: float) -> tuple[int, int]:
+    """How many of a's detections near b's triangulated frames lie where b's hand projects: (passed, checked).
+
+    Each detection of `a` (frame f, camera c) is compared with b's joints at b's triangulated frame nearest
+    to f (at most `max_gap_frames` away), projected into c: median landmark distance within
+    ``gate_px + growth_px * |frame difference|``.
+    """
+    frames = np.asarray(b.stereo_frames)
+    joints = np.asarray(b.stereo_joints)
+    passed = checked = 0
+    for c, camera in enumerate(cameras):
+        obs = [(f, row) for f, view, row in a.observations if view == c]
+        if not obs:
+            continue
+        f = np.array([o[0] for o in obs])
+        k = np.clip(np.searchsorted(frames, f), 1, max(1, frames.size - 1))
+        k = np.where(np.abs(frames[k - 1] - f) <= np.abs(frames[np.minimum(k, frames.size - 1)] - f), k - 1,
+                     np.minimum(k, frames.size - 1))
+        dt = np.abs(frames[k] - f)
+        near = dt <= max_gap_frames
+        if not near.any():
+            continue
+        uv = project(joints[k[near]], camera)  # (N, 21, 2)
+        det = pixels[c][np.array([o[1] for o in obs])[near]]
+        d = np.linalg.norm(uv - det, axis=-1)
+        median = nanmedian_last(np.where(np.isfinite(d), d, np.nan))
+        checked += int(near.sum())
+        passed += int(np.sum(median <= gate_px + growth_px * dt[near]))
+    return passed, checked
+
+
+def merge_overlapping(tracks: list[Track], cameras: Sequence[Camera], pixels: Sequence[np.ndarray],
+                      sides: Sequence[float], *, max_gap_frames: int, gate_px: float, growth_px: float,
+                      min_side_evidence: float, min_agreement: float) -> list[Track]:
+    """Merge tracks that overlap in time but are one hand (a track that lost its depth while one view saw it,
+    and a new track started by a pair of the same hand).
+
+    Two tracks merge when they never hold two distinct detections of the same camera in the same frame
+    (two detections within `gate_px` of each other are MediaPipe duplicates of one hand), are not
+    confidently of opposite sides, and at least `min_agreement` of each one's detections near the other's
+    triangulated frames lie where the other's hand projects (:func:`_agreement`; at least one check).
+    pixels: per camera, (N_c, 21, 2) raw pixels indexed by the detection rows of the observations.
+    Returns the tracks, merged ones combined into the earlier-starting track.
+    """
+    side = {t.index: float(s) for t, s in zip(tracks, sides)}
+    tracks = sorted(tracks, key=lambda t: (t.first_frame, t.index))
+    merged = True
+    while merged:
+        merged = False
+        for ia, a in enumerate(tracks):
+            for b in tracks[ia + 1:]:
+                if b.first_frame > a.last_frame:
+                    continue
+                sa, sb = side[a.index], side[b.index]
+                if min(abs(sa), abs(sb)) >= min_side_evidence and np.sign(sa) != np.sign(sb):
+                    continue
+                if _conflicts(a, b, pixels, gate_px):
+                    continue
+                p1, n1 = _agreement(a, b, cameras, pixels, max_gap_frames, gate_px, growth_px)
+                p2, n2 = _agreement(b, a, cameras, pixels, max_gap_frames, gate_px, growth_px)
+                if n1 + n2 == 0 or (p1 + p2) < min_agreement * (n1 + n2):
+                    continue
+                _absorb(a, b)
+                side[a.index] = sa + sb
+                tracks.remove(b)
+                log.info("merged overlapping tracks %d and %d (%d/%d detections agree)", a.index, b.index,
+                         p1 + p2, n1 + n2)
+                merged = True
+                break
+            if merged:
+                break
+    return tracks
+
+
+def _conflicts(a: Track, b: Track, pixels: Sequence[np.ndarray], gate_px: float) -> bool:
+    """True if a and b hold different detections of one camera in one frame that are not duplicates."""
+    rows_a = {(f, c): row for f, c, row in a.observations}
+    for f, c, row in b.observations:
+        other = rows_a.get((f, c))
+        if other is None:
+            continue
+        d = np.linalg.norm(pixels[c][other] - pixels[c][row], axis=-1)
+        if not nanmedian_last(np.where(np.isfinite(d), d, np.nan)[None])[0] <= gate_px:
+            return True
+    return False
+
+
+def _absorb(a: Track, b: Track) -> None:
+    """Move b's detections and triangulated frames into a (kept in frame order)."""
+    a.observations += b.observations
+    frames = a.stereo_frames + b.stereo_frames
+    order = np.argsort(frames, kind="stable")
+    a.stereo_frames = [frames[k] for k in order]
+    a.stereo_joints = [(a.stereo_joints + b.stereo_joints)[k] for k in order]
+    a.stereo_votes = [(a.stereo_votes + b.stereo_votes)[k] for k in order]
+    a.side_votes += b.side_votes
+    a.first_frame = min(a.first_frame, b.first_frame)
+    a.last_frame = max(a.last_frame, b.last_frame)
