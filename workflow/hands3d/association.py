@@ -97,7 +97,7 @@ class AssociationParams:
     track_gate_max_mm: float = 150.0
     gap_penalty_mm: float = 5.0  # per missed frame: a hand prefers the track that saw it last
     slide_penalty: float = 0.5  # cost (mm, or px in 2D) per mm a one-view track slides along its ray
-    mono_gate_px: float = 60.0  # median 2D distance to the predicted projection, one frame later
+    mono_gate_px: float = 80.0  # median 2D distance to the predicted projection, one frame later
     mono_gate_growth_px: float = 8.0  # per missed frame
     mono_gate_max_px: float = 150.0
     mono_depth_growth_mm: float = 20.0  # unobserved motion along the viewing ray allowed per one-view frame
