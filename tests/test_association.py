@@ -362,6 +362,20 @@ def test_short_gap_in_both_views_keeps_id():
     assert s["ids_per_hand"]["0/Right"] == 1
 
 
+def test_long_gap_in_both_views_is_stitched():
+    n = 80
+    hands = scene(n, seed=17)
+    gap = np.zeros(n, dtype=bool)
+    gap[25:55] = True  # 30 frames unseen, twice max_gap_frames: the track ends and a new one is stitched on
+    landmarks, truth = render_detections(hands, seed=17, drop={("1/Left", 0): gap, ("1/Left", 1): gap})
+    tracks = associate(landmarks, CAMERAS, PARAMS)
+    s = score(tracks, truth)
+    assert s["wrong"] == 0
+    assert s["ids_per_hand"]["1/Left"] == 1
+    no_stitch = associate(landmarks, CAMERAS, AssociationParams(stitch_max_gap_frames=0))
+    assert score(no_stitch, truth)["ids_per_hand"]["1/Left"] == 2
+
+
 def test_detection_order_baseline_and_oracle():
     hands = scene(30, seed=10)
     landmarks, truth = render_detections(hands, seed=10)

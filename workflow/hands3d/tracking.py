@@ -1,5 +1,6 @@
 """Hand tracks in 3D over time: constant-velocity (alpha-beta) motion model, stereo and one-view updates,
-offline stitching of tracklets across long gaps and backward extension with one-view detections.
+and the offline passes on whole tracks: merging overlapping tracks of one hand, stitching tracklets
+across gaps.
 
 The per-frame association that feeds these tracks is in :mod:`hands3d.association`; this module holds
 the state of one track and the offline passes that work on whole tracks.
@@ -99,23 +100,23 @@ class Track:
         steps = n if velocity_decay >= 1.0 else (1.0 - velocity_decay**n) / (1.0 - velocity_decay)
         return self.joints + np.sign(dt) * steps * self.velocity
 
-    def _filter(self, frame: int, measured: np.ndarray, alpha: float, beta: float, decay: float) -> np.ndarray:
-        """Alpha-beta update of the centroid; returns the predicted joints used."""
+    def _filter(self, frame: int, measured: np.ndarray, alpha: float, beta: float, decay: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Alpha-beta update of the velocity; returns (predicted joints (21, 3), new centroid (3,))."""
         predicted = self.predict(frame, decay)
         c_pred = _centroid(predicted)
         residual = np.nan_to_num(measured - c_pred)
         dt = max(1, abs(frame - self.last_frame))
         direction = 1.0 if frame >= self.last_frame else -1.0
         self.velocity = self.velocity * (decay ** (dt - 1)) + direction * (beta / dt) * residual
-        self._c_new = c_pred + alpha * residual
-        return predicted
+        return predicted, c_pred + alpha * residual
 
     def update_stereo(self, frame: int, joints: np.ndarray, alpha: float, beta: float, decay: float) -> None:
         """Update with triangulated joints (21, 3), NaN where a landmark was not triangulated."""
         c_meas = _centroid(joints)
-        predicted = self._filter(frame, c_meas, alpha, beta, decay)
+        predicted, c_new = self._filter(frame, c_meas, alpha, beta, decay)
         shape = np.where(np.isfinite(joints), joints - c_meas, predicted - _centroid(predicted))
-        self.joints = shape + self._c_new
+        self.joints = shape + c_new
         self.last_frame = frame
         self.first_frame = min(self.first_frame, frame)
         self.ray_uncertainty_mm = 0.0
@@ -145,10 +146,10 @@ class Track:
             measured_c = np.concatenate([normalized * depth, depth], axis=-1)
             measured = np.where(ok[:, None], (measured_c - camera.T) @ camera.R, np.nan)  # R^T (x - T)
             c_meas = _centroid(measured)
-            predicted = self._filter(frame, c_meas, alpha, beta, decay)
+            predicted, c_new = self._filter(frame, c_meas, alpha, beta, decay)
             shape = np.where(ok[:, None], measured - c_meas, predicted - _centroid(predicted))
-            self.joints = shape + self._c_new
-            ray = self._c_new - camera.center
+            self.joints = shape + c_new
+            ray = c_new - camera.center
             self.ray = ray / np.linalg.norm(ray)
             # motion along the ray is not observed: do not extrapolate it (the depth would drift)
             self.velocity = self.velocity - np.dot(self.velocity, self.ray) * self.ray
@@ -160,9 +161,6 @@ class Track:
             self.joints = predicted
         self.last_frame = frame
         self.first_frame = min(self.first_frame, frame)
-
-    def frames(self) -> np.ndarray:
-        return np.array(sorted({f for f, _, _ in self.observations}), dtype=np.int64)
 
 
 def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_frames: int, gate_mm: float,
