@@ -31,8 +31,46 @@ landmarks:
   progress_every: 50     # frames between progress lines in the log
 
 # Cross-view and over-time hand association (results/{session}/tracks.parquet).
-# Empty means the defaults listed in README, "Configuration".
-association: {}
+# Pixels of the raw images, mm. Tuned on rendered 1280x720 dyadic sessions.
+association:
+  # cross-view pairing
+  cross_view_gate_px: 12.0    # max pair cost: median landmark reprojection error + priors
+  landmark_gate_px: 25.0    # a landmark reprojecting further is inconsistent
+  min_landmarks: 12    # consistent landmarks a pair needs
+  min_palm_mm: 40.0    # triangulated wrist-to-MCP median length, plausible range
+  max_palm_mm: 160.0
+  handedness_prior_weight_px: 1.0    # cost added when the two views' MediaPipe labels disagree
+  conflict_weight: 0.5    # weight of the 2D track-conflict term (px per px)
+  min_detection_score: 0.0    # detections with a lower handedness_score are ignored
+  # tracks in 3D
+  track_gate_mm: 100.0    # median joint distance to a track's prediction, one frame later
+  track_gate_growth_mm: 5.0    # per missed frame
+  track_gate_max_mm: 150.0
+  gap_penalty_mm: 5.0    # per missed frame: a hand prefers the track that saw it last
+  slide_penalty: 0.5    # cost (mm, or px in 2D) per mm a one-view track slides along its ray
+  mono_gate_px: 80.0    # median 2D distance to the predicted projection, one frame later
+  mono_gate_growth_px: 8.0    # per missed frame
+  mono_gate_max_px: 150.0
+  mono_depth_growth_mm: 20.0    # unobserved motion along the viewing ray allowed per one-view frame
+  mono_depth_max_mm: 400.0
+  max_gap_frames: 15    # frames a track survives without any detection
+  min_track_frames: 5    # triangulated frames needed to keep a track
+  position_smoothing: 0.8    # alpha of the alpha-beta filter (1 = trust the measurement)
+  velocity_smoothing: 0.4    # beta of the alpha-beta filter
+  velocity_decay: 0.85    # velocity persistence per frame without a detection
+  # offline passes
+  stitch_max_gap_frames: 100    # longest gap bridged between two tracklets of one hand
+  stitch_gate_mm: 150.0    # centroid distance allowed across a gap ...
+  stitch_speed_mm: 10.0    # ... plus this per gap frame
+  merge_overlapping: true    # merge tracks that overlap in time but agree in 2D (one hand, two tracks)
+  merge_min_agreement: 0.6    # fraction of each one's detections that must lie on the other's hand
+  extend_backward: true    # attach one-view detections before a track's first triangulated frame
+  # person and side
+  forearm_mm: 250.0    # wrist-to-anchor distance for the person of a hand
+  side_evidence_scale: 0.15    # chirality giving a full vote for one frame
+  side_label_weight: 0.5    # MediaPipe label weight, in frames of evidence (a tie-breaker)
+  side_min_evidence: 3.0    # |side score| above which two tracklets are confidently of one side
+  side_mismatch_mm: 40.0    # added to a hand-to-track distance whose side contradicts the track's
 
 # Undistortion, confidence-weighted DLT, refinement through the full lens model.
 triangulation:
@@ -49,6 +87,42 @@ filtering:
   require_complete: true         # keep a hand-frame only with all 21 landmarks
   max_bone_length: 120.0
   max_hand_span: 280.0
+
+# Constant bone lengths: per track, the 20 bone lengths (and 8 distances across the palm) are the
+# medians over its best stereo frames; the stereo hands are refined as whole hands with them as soft
+# constraints, one-view hands use them as the hand's known shape.
+bones:
+  enabled: true
+  sigma_mm: 1.5                  # residual scale of a bone-length term; smaller holds the lengths tighter
+  best_fraction: 0.5             # share of a track's stereo frames used, lowest reprojection error first
+  min_stereo_frames: 5           # a track with fewer stereo frames gets no lengths (and no mono rows)
+
+# Hands seen by one camera only (method "mono", n_views 1): that view's landmarks, the track's bone
+# lengths and palm, its landmarks predicted from the nearest stereo frames (the prior) and MediaPipe's
+# world-landmark bone directions. Depth from one view is poorly conditioned: far from a stereo frame
+# the prediction is poor too, so such hand-frames are dropped rather than guessed.
+mono:
+  enabled: true
+  max_frames_from_stereo: 8      # frames from the track's nearest stereo frame
+  prior_sigma_mm: 3.0            # uncertainty of the predicted hand position next to a stereo frame ...
+  prior_sigma_growth_mm: 8.0     # ... growing by this much per frame away from it
+  max_prior_sigmas: 1.5          # drop a fit whose hand ends this many prior sigmas from its prediction
+                                 # (a detection of another hand, an unpredictable motion); null: keep all
+  shape_sigma_mm: 25.0           # MediaPipe world-landmark bone directions; null: not used
+
+# Short gaps of a track between two reconstructed frames are filled by linear interpolation
+# (method "interpolated", n_views 0, no reprojection error). No other hand-frame is made up.
+interpolation:
+  max_gap_frames: 5              # 0: no interpolated rows
+
+# Zero-lag smoothing of each track's landmarks over its runs of consecutive frames (never across a
+# longer gap); results/{session}/hands3d_raw.parquet keeps the values before smoothing.
+smoothing:
+  enabled: true
+  acceleration_sigma_mm: 3.0     # expected landmark acceleration, mm/frame^2; smaller smooths more
+  stereo_sigma_mm: 5.0           # noise of a stereo landmark
+  mono_lateral_sigma_mm: 5.0     # noise of a mono landmark across its camera ray ...
+  mono_depth_sigma_mm: 50.0      # ... and along it (the neighbours' stereo frames then fix its depth)
 
 # Ground-truth evaluation, where the sheet names a ground_truth file.
 evaluation:

@@ -48,6 +48,42 @@ properties:
   association:
     type: object
     default: {}
+    properties:
+      cross_view_gate_px: {type: number, exclusiveMinimum: 0, default: 12.0}
+      landmark_gate_px: {type: number, minimum: 0, default: 25.0}
+      min_landmarks: {type: integer, minimum: 1, maximum: 21, default: 12}
+      min_palm_mm: {type: number, minimum: 0, default: 40.0}
+      max_palm_mm: {type: number, minimum: 0, default: 160.0}
+      handedness_prior_weight_px: {type: number, minimum: 0, default: 1.0}
+      conflict_weight: {type: number, minimum: 0, default: 0.5}
+      min_detection_score: {type: number, minimum: 0, default: 0.0}
+      track_gate_mm: {type: number, minimum: 0, default: 100.0}
+      track_gate_growth_mm: {type: number, minimum: 0, default: 5.0}
+      track_gate_max_mm: {type: number, minimum: 0, default: 150.0}
+      gap_penalty_mm: {type: number, minimum: 0, default: 5.0}
+      slide_penalty: {type: number, minimum: 0, default: 0.5}
+      mono_gate_px: {type: number, minimum: 0, default: 80.0}
+      mono_gate_growth_px: {type: number, minimum: 0, default: 8.0}
+      mono_gate_max_px: {type: number, minimum: 0, default: 150.0}
+      mono_depth_growth_mm: {type: number, minimum: 0, default: 20.0}
+      mono_depth_max_mm: {type: number, minimum: 0, default: 400.0}
+      max_gap_frames: {type: integer, minimum: 0, default: 15}
+      min_track_frames: {type: integer, minimum: 0, default: 5}
+      position_smoothing: {type: number, minimum: 0, maximum: 1, default: 0.8}
+      velocity_smoothing: {type: number, minimum: 0, maximum: 1, default: 0.4}
+      velocity_decay: {type: number, minimum: 0, maximum: 1, default: 0.85}
+      stitch_max_gap_frames: {type: integer, minimum: 0, default: 100}
+      stitch_gate_mm: {type: number, minimum: 0, default: 150.0}
+      stitch_speed_mm: {type: number, minimum: 0, default: 10.0}
+      merge_overlapping: {type: boolean, default: true}
+      merge_min_agreement: {type: number, minimum: 0, maximum: 1, default: 0.6}
+      extend_backward: {type: boolean, default: true}
+      forearm_mm: {type: number, minimum: 0, default: 250.0}
+      side_evidence_scale: {type: number, exclusiveMinimum: 0, default: 0.15}
+      side_label_weight: {type: number, minimum: 0, default: 0.5}
+      side_min_evidence: {type: number, minimum: 0, default: 3.0}
+      side_mismatch_mm: {type: number, minimum: 0, default: 40.0}
+    additionalProperties: false
   triangulation:
     type: object
     default: {}
@@ -67,6 +103,42 @@ properties:
       require_complete: {type: boolean, default: true}
       max_bone_length: {type: [number, "null"], exclusiveMinimum: 0, default: 120.0}
       max_hand_span: {type: [number, "null"], exclusiveMinimum: 0, default: 280.0}
+    additionalProperties: false
+  bones:
+    type: object
+    default: {}
+    properties:
+      enabled: {type: boolean, default: true}
+      sigma_mm: {type: number, exclusiveMinimum: 0, default: 1.5}
+      best_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.5}
+      min_stereo_frames: {type: integer, minimum: 1, default: 5}
+    additionalProperties: false
+  mono:
+    type: object
+    default: {}
+    properties:
+      enabled: {type: boolean, default: true}
+      max_frames_from_stereo: {type: integer, minimum: 1, default: 8}
+      prior_sigma_mm: {type: number, exclusiveMinimum: 0, default: 3.0}
+      prior_sigma_growth_mm: {type: number, minimum: 0, default: 8.0}
+      max_prior_sigmas: {type: [number, "null"], exclusiveMinimum: 0, default: 1.5}
+      shape_sigma_mm: {type: [number, "null"], exclusiveMinimum: 0, default: 25.0}
+    additionalProperties: false
+  interpolation:
+    type: object
+    default: {}
+    properties:
+      max_gap_frames: {type: integer, minimum: 0, maximum: 1000, default: 5}
+    additionalProperties: false
+  smoothing:
+    type: object
+    default: {}
+    properties:
+      enabled: {type: boolean, default: true}
+      acceleration_sigma_mm: {type: number, exclusiveMinimum: 0, default: 3.0}
+      stereo_sigma_mm: {type: number, exclusiveMinimum: 0, default: 5.0}
+      mono_lateral_sigma_mm: {type: number, exclusiveMinimum: 0, default: 5.0}
+      mono_depth_sigma_mm: {type: number, exclusiveMinimum: 0, default: 50.0}
     additionalProperties: false
   evaluation:
     type: object
