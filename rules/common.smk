@@ -35,12 +35,14 @@ CODE = {
     "association": source_hash(["hands3d.association", "hands3d.calibration", "hands3d.camera",
                                 "hands3d.projection", "hands3d.triangulation", "hands3d.tables"]),
     "triangulation": source_hash(["hands3d.reconstruction", "hands3d.triangulation", "hands3d.projection",
+                                  "hands3d.bones", "hands3d.mono", "hands3d.smoothing",
                                   "hands3d.calibration", "hands3d.camera", "hands3d.tables"]),
     "plots": source_hash(["hands3d.plots", "hands3d.exports"]),
     "overlays": source_hash(["hands3d.overlay", "hands3d.faces", "hands3d.exports", "hands3d.projection",
                              "hands3d.video", "hands3d.calibration", "hands3d.camera", "hands3d.tables"]),
     "exports": source_hash(["hands3d.exports", "hands3d.tables"]),
-    "evaluation": source_hash(["hands3d.evaluation", "hands3d.summary", "hands3d.projection", "hands3d.tables"]),
+    "evaluation": source_hash(["hands3d.evaluation", "hands3d.summary", "hands3d.bones", "hands3d.baselines",
+                               "hands3d.association", "hands3d.projection", "hands3d.tables"]),
 }
 
 

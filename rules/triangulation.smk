@@ -1,4 +1,5 @@
-# Undistortion, confidence-weighted DLT, refinement through the full lens model, filtering.
+# Undistortion, confidence-weighted DLT, refinement through the full lens model, filtering; constant bone
+# lengths per track, one-view (mono) hands, short gaps, temporal smoothing (hands3d_raw: before smoothing).
 
 
 rule triangulate_hands:
@@ -8,11 +9,16 @@ rule triangulate_hands:
         calibrations=calibration_files,
     output:
         hands3d="results/{session}/hands3d.parquet",
+        raw="results/{session}/hands3d_raw.parquet",
         errors="results/{session}/reprojection_errors.parquet",
     params:
         cameras=lambda wc: cameras_of(wc.session),
         triangulation=config["triangulation"],
         filtering=config["filtering"],
+        bones=config["bones"],
+        mono=config["mono"],
+        interpolation=config["interpolation"],
+        smoothing=config["smoothing"],
         code=CODE["triangulation"],
     log:
         "logs/triangulate_hands/{session}.log",

@@ -8,7 +8,8 @@ import pytest
 
 from conftest import hand_points, landmarks_from_hands
 from hands3d.evaluation import evaluate
-from hands3d.reconstruction import FilterParams, TriangulationParams, plausible_hands, reconstruct
+from hands3d.reconstruction import (BoneParams, FilterParams, InterpolationParams, MonoParams, SmoothingParams,
+                                    TriangulationParams, plausible_hands, reconstruct, reconstruct_session)
 from hands3d.tables import SCHEMAS, check_schema, conform
 
 WRISTS = {0: np.array([-150.0, -200.0, 1300.0]), 1: np.array([120.0, 0.0, 1100.0])}
@@ -137,3 +138,61 @@ def test_identity_metrics_count_switches_and_permuted_persons(rig):
     assert metrics["person_accuracy"] == 1.0  # person followed the true hand, under swapped labels
     assert metrics["side_accuracy"] == pytest.approx(0.5)
     assert metrics["mpjpe_mm"] < 1e-9 and metrics["ghost_rate"] == 0.0
+
+
+def gappy_scene(rig, missing: set[int], n_frames: int = 30):
+    """One hand moving steadily, seen by both cameras except in the `missing` frames (by none there)."""
+    hands = {f: [hand_points(WRISTS[0] + [4.0 * f, 2.0 * f, 0.0], 0.01 * f)] for f in range(n_frames)}
+    seen = {f: ([] if f in missing else hs) for f, hs in hands.items()}
+    landmarks = {cam.name: landmarks_from_hands(seen, cam) for cam in rig}
+    tracks = oracle_tracks({f: hs for f, hs in seen.items() if hs}, ["FC1", "FC2"])
+    return hands, landmarks, tracks
+
+
+def test_gap_filling_limits(rig):
+    short, long_gap = {8, 9, 10}, set(range(16, 24))  # 3 and 8 frames that no camera saw
+    hands, landmarks, tracks = gappy_scene(rig, short | long_gap)
+    result = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(),
+                                 interpolation=InterpolationParams(max_gap_frames=5))
+    per_frame = result.hands3d.drop_duplicates(["frame", "hand_id"]).set_index("frame")
+    assert set(per_frame.index) == set(range(30)) - long_gap  # the long gap stays empty
+    assert (per_frame.loc[sorted(short), "method"] == "interpolated").all()
+    filled = result.hands3d[result.hands3d["method"] == "interpolated"]
+    assert (filled["n_views"] == 0).all() and filled["reprojection_error_px"].isna().all()
+    assert set(filled["hand_id"]) == {0} and set(filled["person"]) == {0}
+    got = filled.sort_values(["frame", "landmark"])[["X", "Y", "Z"]].to_numpy().reshape(3, 21, 3)
+    ends = [hands[7][0], hands[11][0]]
+    expected = np.stack([ends[0] + (f - 7) / 4 * (ends[1] - ends[0]) for f in sorted(short)])
+    np.testing.assert_allclose(got, expected, atol=1e-6)  # linear between the frames around the gap
+    # never before the first or after the last reconstructed frame, and only up to max_gap_frames
+    exact = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(),
+                                interpolation=InterpolationParams(max_gap_frames=2))
+    assert not (exact.hands3d["method"] == "interpolated").any()
+    assert exact.hands3d["frame"].min() == 0 and exact.hands3d["frame"].max() == 29
+
+
+def test_full_reconstruction_keeps_the_schemas_and_the_unsmoothed_values(rig):
+    hands, landmarks, tracks = gappy_scene(rig, {12, 13})
+    landmarks["FC2"] = landmarks["FC2"][~landmarks["FC2"]["frame"].between(20, 22)]  # one view only
+    tracks = tracks[~((tracks["camera"] == "FC2") & tracks["frame"].between(20, 22))]
+    result = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(),
+                                 bones=BoneParams(), mono=MonoParams(), interpolation=InterpolationParams(),
+                                 smoothing=SmoothingParams())
+    for table in (result.hands3d, result.raw):
+        check_schema(table, "hands3d")
+        assert (table.groupby(["frame", "hand_id"]).size() == 21).all()
+    check_schema(result.errors, "reprojection_errors")
+    methods = result.hands3d.drop_duplicates("frame").set_index("frame")["method"]
+    assert methods.loc[[12, 13]].tolist() == ["interpolated"] * 2
+    assert methods.loc[[20, 21, 22]].tolist() == ["mono"] * 3
+    assert (result.hands3d.loc[result.hands3d["method"] == "mono", "n_views"] == 1).all()
+    pd.testing.assert_frame_equal(result.hands3d[["frame", "hand_id", "landmark", "method", "n_views"]],
+                                  result.raw[["frame", "hand_id", "landmark", "method", "n_views"]])
+    assert not np.allclose(result.hands3d[["X", "Y", "Z"]], result.raw[["X", "Y", "Z"]])
+    truth = np.stack([hands[f][0] for f in methods.index])
+    for table in (result.hands3d, result.raw):
+        xyz = table.sort_values(["frame", "landmark"])[["X", "Y", "Z"]].to_numpy().reshape(-1, 21, 3)
+        assert np.linalg.norm(xyz - truth, axis=-1).mean() < 2.0
+    filtered = result.errors[result.errors["stage"] == "filtered"]
+    mono_errors = filtered[filtered["frame"].between(20, 22)]
+    assert set(mono_errors["camera"]) == {"FC1"}  # a mono point's error is in the view it came from

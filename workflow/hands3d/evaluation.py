@@ -2,23 +2,32 @@
 
 Per frame, reconstructed hands are matched to ground-truth hands by the Hungarian method on mean
 joint distance, accepting a pair under `match_threshold` (world units, mm). From the matches:
-MPJPE, recall over ground-truth hand-frames whose 21 joints project inside every image, ghost rate,
-and the identity metrics (ID switches, IDs per ground-truth hand, person and side accuracy).
+MPJPE (overall and per reconstruction method: stereo, mono, interpolated), recall over
+ground-truth hand-frames whose 21 joints project inside every image and over those inside at least
+one image, ghost rate, and the identity metrics (ID switches, IDs per ground-truth hand, person and
+side accuracy). Without ground truth: jitter (mean joint acceleration, mm/frame^2) and the
+coefficient of variation of the bone lengths, per track.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
 from scipy.optimize import linear_sum_assignment
 
+from hands3d.bones import length_variation
 from hands3d.camera import Camera
 from hands3d.projection import project
 
 N_LANDMARKS = 21
+#: hands3d `method` values, each with its own MPJPE
+METHODS = ("stereo", "mono", "interpolated")
+#: tracks with fewer hand-frames are left out of the bone-length variation summary
+MIN_TRACK_FRAMES = 10
 
 
 @dataclass(frozen=True)
@@ -40,17 +49,28 @@ def stack_hands(table: pd.DataFrame, by: Sequence[str]) -> HandFrames:
     return HandFrames(keys, points)
 
 
-def visible_in_all_views(points: np.ndarray, cameras: Sequence[Camera]) -> np.ndarray:
-    """(H, 21, 3) world points -> (H,) bool: all 21 joints project inside every camera's image."""
-    ok = np.isfinite(points).all(axis=(1, 2))
-    for camera in cameras:
+def inside_views(points: np.ndarray, cameras: Sequence[Camera]) -> np.ndarray:
+    """(H, 21, 3) world points -> (H, V) bool: all 21 joints project inside camera v's image."""
+    complete = np.isfinite(points).all(axis=(1, 2))
+    out = np.zeros((points.shape[0], len(cameras)), dtype=bool)
+    for v, camera in enumerate(cameras):
         if camera.image_size is None:
             raise ValueError(f"camera {camera.name}: the calibration gives no image size, needed for recall")
         width, height = camera.image_size
         uv = project(points, camera)
         inside = (uv[..., 0] >= 0) & (uv[..., 0] < width) & (uv[..., 1] >= 0) & (uv[..., 1] < height)
-        ok &= inside.all(axis=1)
-    return ok
+        out[:, v] = complete & inside.all(axis=1)
+    return out
+
+
+def visible_in_all_views(points: np.ndarray, cameras: Sequence[Camera]) -> np.ndarray:
+    """(H, 21, 3) world points -> (H,) bool: all 21 joints project inside every camera's image."""
+    return inside_views(points, cameras).all(axis=1)
+
+
+def visible_in_any_view(points: np.ndarray, cameras: Sequence[Camera]) -> np.ndarray:
+    """(H, 21, 3) world points -> (H,) bool: all 21 joints project inside at least one camera's image."""
+    return inside_views(points, cameras).any(axis=1)
 
 
 def match_hands(reconstructed: HandFrames, truth: HandFrames, threshold: float) -> pd.DataFrame:
@@ -71,7 +91,8 @@ def match_hands(reconstructed: HandFrames, truth: HandFrames, threshold: float) 
         g0, g1 = gt_bounds[frame]
         rec_rows, gt_rows = rec_order[r0:r1], gt_order[g0:g1]
         diff = reconstructed.points[rec_rows][:, None] - truth.points[gt_rows][None]  # (R, G, 21, 3)
-        with np.errstate(invalid="ignore"):
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pairs: no common landmark
             cost = np.nanmean(np.linalg.norm(diff, axis=-1), axis=-1) if diff.size else np.zeros((0, 0))
         cost = np.where(np.isfinite(cost), cost, np.inf)
         finite = np.where(np.isfinite(cost), cost, 1e12)
@@ -82,11 +103,19 @@ def match_hands(reconstructed: HandFrames, truth: HandFrames, threshold: float) 
 
 
 def evaluate(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, cameras: Sequence[Camera],
-             match_threshold: float = 100.0) -> dict[str, Any]:
-    """Ground-truth metrics of one session (README, "Ground-truth metrics")."""
+             match_threshold: float = 100.0,
+             landmarks: Mapping[str, pd.DataFrame] | None = None) -> dict[str, Any]:
+    """Ground-truth metrics of one session (README, "Ground-truth metrics").
+
+    With the session's `landmarks` tables, also the recall over the ground-truth hand-frames that
+    MediaPipe detected in at least one view (each detection matched to the ground-truth hand whose
+    projection it matches, hands3d.baselines.associate_oracle): what any reconstruction that
+    invents no hand can reach.
+    """
     rec = stack_hands(hands3d, ["frame", "hand_id"])
     truth = stack_hands(ground_truth, ["frame", "person", "side"])
-    visible = visible_in_all_views(truth.points, cameras)
+    inside = inside_views(truth.points, cameras)
+    visible, visible_any = inside.all(axis=1), inside.any(axis=1)
     matches = match_hands(rec, truth, match_threshold)
     rec_meta = hands3d.drop_duplicates(["frame", "hand_id"]).set_index(["frame", "hand_id"])[["person", "side"]]
 
@@ -94,6 +123,8 @@ def evaluate(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, cameras: Sequenc
     n_rec = len(rec.keys)
     n_visible = int(visible.sum())
     matched_visible = int(visible[matches["gt"].to_numpy()].sum()) if len(matches) else 0
+    matched_any = int(visible_any[matches["gt"].to_numpy()].sum()) if len(matches) else 0
+    n_visible_any = int(visible_any.sum())
     metrics: dict[str, Any] = {
         "reconstructed_hand_frames": n_rec,
         "ground_truth_hand_frames_visible": n_visible,
@@ -102,9 +133,101 @@ def evaluate(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, cameras: Sequenc
         "median_hand_error_mm": float(matches["error"].median()) if len(matches) else float("nan"),
         "recall": matched_visible / n_visible if n_visible else float("nan"),
         "ghost_rate": (n_rec - len(matches)) / n_rec if n_rec else float("nan"),
+        "ground_truth_hand_frames_visible_any_view": n_visible_any,
+        "recall_any_view": matched_any / n_visible_any if n_visible_any else float("nan"),
     }
+    if landmarks is not None:
+        detected = detected_hand_frames(landmarks, cameras, ground_truth, truth.keys)
+        n_detected = int(detected.sum())
+        matched_detected = int(detected[matches["gt"].to_numpy()].sum()) if len(matches) else 0
+        metrics["ground_truth_hand_frames_detected"] = n_detected
+        metrics["recall_detected"] = matched_detected / n_detected if n_detected else float("nan")
+    metrics.update(method_errors(hands3d, rec.keys, matches))
     metrics.update(identity_metrics(matches, rec.keys, truth.keys, gt_hand, rec_meta))
+    metrics["jitter_ground_truth_mm_per_frame2"] = jitter(ground_truth, ["person", "side"])["mean"]
     return metrics
+
+
+def detected_hand_frames(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
+                         ground_truth: pd.DataFrame, truth_keys: pd.DataFrame) -> np.ndarray:
+    """(G,) bool per ground-truth hand-frame (truth_keys: frame, person, side): MediaPipe detected it in a view."""
+    from hands3d.baselines import associate_oracle  # the association's module; only needed here
+
+    oracle = associate_oracle(landmarks, cameras, ground_truth)
+    found = set(zip(oracle["frame"].astype(int), oracle["person"].astype(int), oracle["side"].astype(str)))
+    return np.array([(int(f), int(p), str(s)) in found
+                     for f, p, s in truth_keys[["frame", "person", "side"]].itertuples(index=False)], dtype=bool)
+
+
+def method_errors(hands3d: pd.DataFrame, rec_keys: pd.DataFrame, matches: pd.DataFrame) -> dict[str, Any]:
+    """Per method (stereo, mono, interpolated): matched hand-frames, MPJPE and median hand error (mm)."""
+    method = (hands3d.drop_duplicates(["frame", "hand_id"]).set_index(["frame", "hand_id"])["method"]
+              .reindex(pd.MultiIndex.from_frame(rec_keys[["frame", "hand_id"]])).to_numpy())
+    matched_method = method[matches["rec"].to_numpy()] if len(matches) else np.array([], dtype=object)
+    out: dict[str, Any] = {}
+    for name in METHODS:
+        errors = matches["error"].to_numpy()[matched_method == name] if len(matches) else np.zeros(0)
+        out[f"matched_hand_frames_{name}"] = int(errors.size)
+        out[f"mpjpe_{name}_mm"] = float(errors.mean()) if errors.size else float("nan")
+        out[f"median_hand_error_{name}_mm"] = float(np.median(errors)) if errors.size else float("nan")
+    return out
+
+
+def jitter(table: pd.DataFrame, by: Sequence[str] = ("hand_id",)) -> dict[str, Any]:
+    """Mean joint acceleration |X_{t+1} - 2 X_t + X_{t-1}| (mm/frame^2) of each track.
+
+    table: long table with frame, landmark, X, Y, Z and the track columns `by`. Counted at every
+    frame t where the track has rows at t - 1, t and t + 1, over the landmarks present in all three.
+    Returns {"mean": over every such (frame, landmark) of every track, "per_track": {track: mean}}
+    (track keys joined with "/" when `by` has several columns).
+    """
+    by = list(by)
+    if table.empty:
+        return {"mean": float("nan"), "per_track": {}}
+    stack = stack_hands(table, by + ["frame"])
+    keys = stack.keys
+    track = keys[by].astype(str).agg("/".join, axis=1).to_numpy() if len(by) > 1 else keys[by[0]].to_numpy()
+    frame = keys["frame"].to_numpy()
+    order = np.lexsort((frame, track))
+    track, frame, points = track[order], frame[order], stack.points[order]
+    if len(frame) < 3:
+        return {"mean": float("nan"), "per_track": {}}
+    mid = np.flatnonzero((track[:-2] == track[1:-1]) & (track[1:-1] == track[2:])
+                         & (frame[1:-1] == frame[:-2] + 1) & (frame[2:] == frame[1:-1] + 1)) + 1
+    acc = np.linalg.norm(points[mid + 1] - 2.0 * points[mid] + points[mid - 1], axis=-1)  # (M, 21)
+    ok = np.isfinite(acc)
+    per_track = {}
+    for name in np.unique(track[mid]):
+        sel = track[mid] == name
+        if ok[sel].any():
+            per_track[_key(name)] = float(acc[sel][ok[sel]].mean())
+    return {"mean": float(acc[ok].mean()) if ok.any() else float("nan"), "per_track": per_track}
+
+
+def track_metrics(hands3d: pd.DataFrame, min_track_frames: int = MIN_TRACK_FRAMES) -> dict[str, Any]:
+    """Metrics that need no ground truth: jitter and bone-length coefficient of variation, per track.
+
+    bone_length_cv_max / _median summarise the tracks with at least `min_track_frames` hand-frames
+    (the variation of a handful of frames says little); the per-track values list every track.
+    """
+    hands = stack_hands(hands3d, ["frame", "hand_id"])
+    ids = hands.keys["hand_id"].to_numpy()
+    cv = length_variation(ids, hands.points) if len(hands.keys) else {}
+    counts = pd.Series(ids).value_counts()
+    long_cv = [value for track, value in cv.items() if counts.get(track, 0) >= min_track_frames]
+    shake = jitter(hands3d)
+    return {
+        "jitter_mm_per_frame2": shake["mean"],
+        "jitter_per_track_mm_per_frame2": shake["per_track"],
+        "bone_length_cv_per_track": cv,
+        "hand_frames_per_track": {int(k): int(v) for k, v in counts.items()},
+        "bone_length_cv_max": max(long_cv) if long_cv else float("nan"),
+        "bone_length_cv_median": float(np.median(long_cv)) if long_cv else float("nan"),
+    }
+
+
+def _key(value: Any) -> Any:
+    return int(value) if isinstance(value, (int, np.integer)) else str(value)
 
 
 def identity_metrics(matches: pd.DataFrame, rec_keys: pd.DataFrame, gt_keys: pd.DataFrame, gt_hand: pd.Series,
@@ -139,3 +262,110 @@ def _group_bounds(sorted_values: np.ndarray) -> dict[int, tuple[int, int]]:
     starts = np.flatnonzero(np.r_[True, sorted_values[1:] != sorted_values[:-1]])
     ends = np.r_[starts[1:], sorted_values.size]
     return {int(sorted_values[s]): (int(s), int(e)) for s, e in zip(starts, ends)}
+
+
+#: steps of :func:`compare_reconstructions`: name -> the reconstruction steps switched on
+COMPARISON_STEPS = {
+    "stereo_only": (),
+    "bones": ("bones",),
+    "bones+mono": ("bones", "mono"),
+    "bones+mono+interpolation": ("bones", "mono", "interpolation"),
+    "full": ("bones", "mono", "interpolation", "smoothing"),
+}
+#: metrics of :func:`compare_reconstructions`, in column order
+COMPARISON_COLUMNS = [
+    "hands_stereo", "hands_mono", "hands_interpolated", "recall", "recall_any_view", "recall_detected",
+    "ghost_rate", "mpjpe_mm", "mpjpe_stereo_mm", "mpjpe_stereo_ideal_smoothing_mm", "mpjpe_mono_mm",
+    "median_hand_error_mono_mm", "mpjpe_interpolated_mm", "jitter_mm_per_frame2", "bone_length_cv_max",
+]
+#: window (frames) of the ideal smoother of :func:`ideal_smoothing_error`
+IDEAL_SMOOTHING_FRAMES = 9
+
+
+def compare_reconstructions(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, cameras: Sequence[Camera],
+                            ground_truth: pd.DataFrame, settings: Mapping[str, Any], match_threshold: float = 100.0,
+                            steps: Sequence[str] = ("stereo_only", "full")) -> pd.DataFrame:
+    """Ground-truth and track metrics of one session's reconstruction with the steps of issue 5 off and on.
+
+    settings: the config sections triangulation, filtering, bones, mono, interpolation, smoothing.
+    `steps` names rows of COMPARISON_STEPS; "full" also gives "full_unsmoothed" (its values before
+    smoothing). All runs use the same tracks. Returns one row per run (index), COMPARISON_COLUMNS.
+    """
+    from hands3d.reconstruction import (BoneParams, FilterParams, InterpolationParams, MonoParams,
+                                        SmoothingParams, TriangulationParams, reconstruct_session)
+
+    parsers = {"bones": BoneParams, "mono": MonoParams, "interpolation": InterpolationParams,
+               "smoothing": SmoothingParams}
+    detected = detected_hand_frames(landmarks, cameras, ground_truth,
+                                    stack_hands(ground_truth, ["frame", "person", "side"]).keys)
+    rows: dict[str, dict[str, Any]] = {}
+    for step in steps:
+        on = COMPARISON_STEPS[step]
+        kwargs = {name: parsers[name].from_dict(settings.get(name)) for name in on}
+        result = reconstruct_session(landmarks, tracks, cameras, TriangulationParams.from_dict(settings["triangulation"]),
+                                     FilterParams.from_dict(settings["filtering"]), **kwargs)
+        tables = {step: result.hands3d}
+        if "smoothing" in on:
+            tables[f"{step}_unsmoothed"] = result.raw
+        for name, table in tables.items():
+            row = evaluate(table, ground_truth, cameras, match_threshold)
+            row.update(_recall_detected(table, ground_truth, match_threshold, detected))
+            row["mpjpe_stereo_ideal_smoothing_mm"] = ideal_smoothing_error(table, ground_truth, match_threshold)
+            row.update(track_metrics(table))
+            counts = table.drop_duplicates(["frame", "hand_id"])["method"].value_counts()
+            row.update({f"hands_{m}": int(counts.get(m, 0)) for m in METHODS})
+            rows[name] = row
+    return pd.DataFrame.from_dict(rows, orient="index")[COMPARISON_COLUMNS]
+
+
+def ideal_smoothing_error(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, match_threshold: float = 100.0,
+                          window: int = IDEAL_SMOOTHING_FRAMES) -> float:
+    """MPJPE of the stereo rows after an ideal smoother: one that knows the truth and removes every part of
+    the error that varies within `window` frames (moving average of the error over each run of
+    consecutive matched frames of a track), leaving the motion untouched. No smoother can remove more
+    of the error without distorting the motion: a bound on what smoothing can gain."""
+    from scipy.ndimage import uniform_filter1d
+
+    rec = stack_hands(hands3d, ["frame", "hand_id"])
+    truth = stack_hands(ground_truth, ["frame", "person", "side"])
+    matches = match_hands(rec, truth, match_threshold)
+    method = (hands3d.drop_duplicates(["frame", "hand_id"]).set_index(["frame", "hand_id"])["method"]
+              .reindex(pd.MultiIndex.from_frame(rec.keys[["frame", "hand_id"]])).to_numpy())
+    matches = matches[method[matches["rec"].to_numpy()] == "stereo"] if len(matches) else matches
+    if matches.empty:
+        return float("nan")
+    error = rec.points[matches["rec"].to_numpy()] - truth.points[matches["gt"].to_numpy()]  # (M, 21, 3)
+    track = rec.keys["hand_id"].to_numpy()[matches["rec"].to_numpy()]
+    frame = matches["frame"].to_numpy()
+    order = np.lexsort((frame, track))
+    error, track, frame = error[order], track[order], frame[order]
+    starts = np.flatnonzero(np.r_[True, (track[1:] != track[:-1]) | (frame[1:] != frame[:-1] + 1)])
+    smoothed = np.concatenate([uniform_filter1d(part, size=window, axis=0, mode="nearest")
+                               for part in np.split(error, starts[1:])])
+    return float(np.nanmean(np.linalg.norm(smoothed, axis=-1)))
+
+
+def _recall_detected(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, match_threshold: float,
+                     detected: np.ndarray) -> dict[str, Any]:
+    truth = stack_hands(ground_truth, ["frame", "person", "side"])
+    matches = match_hands(stack_hands(hands3d, ["frame", "hand_id"]), truth, match_threshold)
+    n = int(detected.sum())
+    hit = int(detected[matches["gt"].to_numpy()].sum()) if len(matches) else 0
+    return {"ground_truth_hand_frames_detected": n, "recall_detected": hit / n if n else float("nan")}
+
+
+#: issue 5's targets: (description, test on the comparison table of one session)
+TARGETS = (
+    ("recall over hand-frames visible in >= 1 view >= 0.80",
+     lambda t: t.loc["full", "recall_any_view"] >= 0.80),
+    ("median hand error of mono rows <= 30 mm",
+     lambda t: t.loc["full", "median_hand_error_mono_mm"] <= 30.0),
+    ("stereo MPJPE no worse than stereo-only",
+     lambda t: t.loc["full", "mpjpe_stereo_mm"] <= t.loc["stereo_only", "mpjpe_mm"]),
+    ("ghost rate <= 2 %", lambda t: t.loc["full", "ghost_rate"] <= 0.02),
+    ("smoothing lowers stereo MPJPE by >= 10 %",
+     lambda t: t.loc["full", "mpjpe_stereo_mm"] <= 0.9 * t.loc["full_unsmoothed", "mpjpe_stereo_mm"]),
+    ("smoothing lowers jitter by >= 50 %",
+     lambda t: t.loc["full", "jitter_mm_per_frame2"] <= 0.5 * t.loc["full_unsmoothed", "jitter_mm_per_frame2"]),
+    ("bone-length CV per track <= 5 %", lambda t: t.loc["full", "bone_length_cv_max"] <= 0.05),
+)

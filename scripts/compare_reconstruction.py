@@ -1,0 +1,67 @@
+"""Reconstruction with issue 5's steps off (stereo only) and on, on the same tracks (issue 5's measurement).
+
+Run after the workflow, from its working directory:
+
+    python scripts/compare_reconstruction.py                  # every session of the sheet with ground truth
+    python scripts/compare_reconstruction.py --steps           # also each step added in turn
+    python scripts/compare_reconstruction.py --configfile my.yaml --sessions demo01
+
+For each session it reads results/{session}/landmarks/*.parquet and results/{session}/tracks.parquet,
+the calibrations and ground truth named in the sessions sheet, and the triangulation, filtering,
+bones, mono, interpolation, smoothing and evaluation settings of the config; reconstructs the
+session stereo-only (bones, mono, interpolation and smoothing off) and with everything on
+("full"; "full_unsmoothed" is the same before smoothing), prints the ground-truth and track
+metrics side by side, then issue 5's targets with pass/fail per session.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import pandas as pd
+import yaml
+from snakemake.utils import validate
+
+from hands3d.calibration import load_cameras
+from hands3d.evaluation import COMPARISON_STEPS, TARGETS, compare_reconstructions
+from hands3d.sheet import load_sessions
+from hands3d.tables import read_table
+
+REPO = Path(__file__).resolve().parents[1]
+SECTIONS = ("triangulation", "filtering", "bones", "mono", "interpolation", "smoothing")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--configfile", default=str(REPO / "config" / "config.yaml"))
+    parser.add_argument("--sessions", nargs="*", help="sessions to compare (default: all with ground truth)")
+    parser.add_argument("--steps", action="store_true", help="also reconstruct with each step added in turn")
+    args = parser.parse_args()
+    config = yaml.safe_load(Path(args.configfile).read_text())
+    validate(config, str(REPO / "workflow" / "schemas" / "config.schema.yaml"))
+    sheet = load_sessions(config["sessions"])
+    sessions = args.sessions or [s for s in dict.fromkeys(sheet["session"])
+                                 if sheet.loc[sheet["session"] == s, "ground_truth"].iloc[0]]
+    steps = list(COMPARISON_STEPS) if args.steps else ["stereo_only", "full"]
+    tables = {}
+    for session in sessions:
+        rows = sheet[sheet["session"] == session]
+        names = list(rows["camera"])
+        cameras = load_cameras(list(zip(names, rows["calibration"])))
+        landmarks = {n: read_table(f"results/{session}/landmarks/{n}.parquet", "landmarks") for n in names}
+        tables[session] = compare_reconstructions(
+            landmarks, read_table(f"results/{session}/tracks.parquet", "tracks"), cameras,
+            read_table(rows["ground_truth"].iloc[0], "ground_truth"), {s: config[s] for s in SECTIONS},
+            config["evaluation"]["match_threshold"], steps)
+    result = pd.concat(tables, names=["session", "reconstruction"])
+    with pd.option_context("display.width", 250, "display.max_columns", 30, "display.float_format", "{:.3f}".format):
+        print(result.T)
+    print()
+    for session, table in tables.items():
+        for text, check in TARGETS:
+            print(f"{session}: {'pass' if check(table) else 'FAIL'}  {text}")
+
+
+if __name__ == "__main__":
+    main()

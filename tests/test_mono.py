@@ -1,0 +1,150 @@
+"""One-view (mono) recovery: a hand that drops to one camera, the batched hand solver, the priors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import TEMPLATE_HAND, hand_points, landmarks_from_hands
+from hands3d.association import AssociationParams, associate
+from hands3d.bones import BONES, LINKS, bone_lengths, link_lengths
+from hands3d.mono import (HandTerms, MonoParams, _solve_dense, fit_hands, predict_landmarks, solve_skeleton,
+                          start_on_rays)
+from hands3d.projection import project
+from hands3d.reconstruction import (BoneParams, FilterParams, InterpolationParams, TriangulationParams,
+                                    reconstruct_session)
+
+N_FRAMES = 60
+GAP = range(20, 40)  # FC2 loses the hand for these 20 frames
+
+
+def moving_hand(frame: int) -> np.ndarray:
+    """The template hand sweeping right and towards FC1, turning slowly (mm, FC1 frame)."""
+    wrist = np.array([-150.0 + 3.0 * frame, -120.0 + 1.0 * frame, 1350.0 - 4.0 * frame])
+    return hand_points(wrist, 0.2 + 0.01 * frame)
+
+
+def one_view_gap_scene(rig):
+    hands = {f: [moving_hand(f)] for f in range(N_FRAMES)}
+    fc2_hands = {f: ([] if f in GAP else [moving_hand(f)]) for f in range(N_FRAMES)}
+    landmarks = {"FC1": landmarks_from_hands(hands, rig[0]), "FC2": landmarks_from_hands(fc2_hands, rig[1])}
+    return hands, landmarks
+
+
+def test_hand_that_drops_to_one_view_for_20_frames_keeps_its_hand_id(rig):
+    hands, landmarks = one_view_gap_scene(rig)
+    tracks = associate(landmarks, rig, AssociationParams())
+    assert tracks["hand_id"].nunique() == 1  # the association follows it through the one-view frames
+    assert set(tracks.loc[tracks["frame"].isin(GAP), "camera"]) == {"FC1"}
+    result = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(), bones=BoneParams(),
+                                 mono=MonoParams(max_frames_from_stereo=len(GAP)))
+    hands3d = result.hands3d
+    per_frame = hands3d.drop_duplicates(["frame", "hand_id"]).set_index("frame")
+    assert list(per_frame.index) == list(range(N_FRAMES))  # every frame, none invented
+    assert per_frame["hand_id"].nunique() == 1
+    assert set(per_frame.loc[list(GAP), "method"]) == {"mono"}
+    assert set(per_frame.drop(index=list(GAP))["method"]) == {"stereo"}
+    mono = hands3d[hands3d["method"] == "mono"]
+    assert (mono["n_views"] == 1).all() and mono["reprojection_error_px"].max() < 0.5
+    truth = np.stack([hands[f][0] for f in sorted(set(mono["frame"]))])
+    got = mono.sort_values(["frame", "landmark"])[["X", "Y", "Z"]].to_numpy().reshape(-1, 21, 3)
+    # exact 2D and the track's exact bone and palm lengths: the depth follows from the hand's size
+    assert np.linalg.norm(got - truth, axis=-1).mean() < 5.0
+
+
+def test_far_from_stereo_frames_nothing_is_guessed(rig):
+    hands, landmarks = one_view_gap_scene(rig)
+    tracks = associate(landmarks, rig, AssociationParams())
+    limit = 5
+    result = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(), bones=BoneParams(),
+                                 mono=MonoParams(max_frames_from_stereo=limit),
+                                 interpolation=InterpolationParams(max_gap_frames=3))
+    methods = result.hands3d.drop_duplicates(["frame"]).set_index("frame")["method"]
+    expected_mono = [f for f in GAP if min(f - GAP[0] + 1, GAP[-1] + 1 - f) <= limit]
+    assert sorted(methods[methods == "mono"].index) == expected_mono
+    # the middle of the gap (10 frames) is longer than max_gap_frames: not interpolated either
+    assert (methods != "interpolated").all()
+    assert len(methods) == N_FRAMES - (len(GAP) - len(expected_mono))
+
+
+def test_mono_off_and_bones_off_give_stereo_only(rig):
+    _, landmarks = one_view_gap_scene(rig)
+    tracks = associate(landmarks, rig, AssociationParams())
+    result = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams())
+    assert set(result.hands3d["method"]) == {"stereo"}
+    assert not result.hands3d["frame"].isin(GAP).any()
+    pd.testing.assert_frame_equal(result.hands3d, result.raw)
+
+
+def test_skeleton_solver_matches_a_dense_solve():
+    rng = np.random.default_rng(3)
+    n = 4
+    diag = rng.normal(size=(n, 21, 3, 3))
+    diag = diag @ diag.swapaxes(-1, -2) + 5.0 * np.eye(3)
+    off = 0.3 * rng.normal(size=(n, len(BONES), 3, 3))
+    rhs = rng.normal(size=(n, 21, 3))
+    dense = np.zeros((n, 21, 21, 3, 3))
+    dense[:, np.arange(21), np.arange(21)] = diag
+    dense[:, BONES[:, 1], BONES[:, 0]] = off
+    dense[:, BONES[:, 0], BONES[:, 1]] = off.swapaxes(-1, -2)
+    dense = dense.transpose(0, 1, 3, 2, 4).reshape(n, 63, 63)
+    expected = np.linalg.solve(dense, rhs.reshape(n, 63, 1))[..., 0].reshape(n, 21, 3)
+    np.testing.assert_allclose(solve_skeleton(diag, off, rhs), expected, atol=1e-10)
+    off_links = np.concatenate([off, np.zeros((n, len(LINKS) - len(BONES), 3, 3))], axis=1)
+    np.testing.assert_allclose(_solve_dense(diag, off_links, rhs), expected, atol=1e-10)
+
+
+def test_fit_recovers_a_hand_from_one_view_with_its_lengths_and_a_rough_prior(rig):
+    truth = np.stack([hand_points([-100.0 + 40 * i, -80.0, 1250.0 + 30 * i], 0.3 * i) for i in range(5)])
+    camera = rig[0]
+    pixels = np.full((5, 21, 2, 2), np.nan)
+    pixels[:, :, 0] = project(truth, camera)
+    weights = np.zeros((5, 2))
+    weights[:, 0] = 1.0
+    prior = truth + np.array([0.0, 0.0, 60.0])  # the prediction is 60 mm too deep
+    terms = HandTerms(pixels, weights, link_lengths(truth, LINKS), prior, np.full(5, 1000.0),
+                      np.full((5, 20, 3), np.nan))
+    fitted = fit_hands(start_on_rays(prior, pixels[:, :, 0], camera), terms, rig)
+    assert np.linalg.norm(fitted - truth, axis=-1).mean() < 3.0
+    np.testing.assert_allclose(bone_lengths(fitted), bone_lengths(truth), atol=0.5)
+
+
+def test_prior_interpolates_between_stereo_frames_and_holds_at_the_ends():
+    known_frames = np.array([10, 20, 40])
+    known_ids = np.array([7, 7, 7])
+    known = np.stack([TEMPLATE_HAND + [f, 0.0, 0.0] for f in known_frames])
+    frames = np.array([5, 15, 20, 30, 50, 12])
+    ids = np.array([7, 7, 7, 7, 7, 8])
+    prior, distance = predict_landmarks(frames, ids, known_frames, known_ids, known)
+    np.testing.assert_allclose(prior[:5, 0, 0], [10, 15, 20, 30, 40])
+    np.testing.assert_allclose(distance[:5], [5, 5, 0, 10, 10])
+    assert np.isnan(prior[5]).all() and np.isinf(distance[5])  # another track: nothing known
+
+
+def test_mono_params_are_checked():
+    with pytest.raises(ValueError, match="max_frames_from_stereo"):
+        MonoParams(max_frames_from_stereo=0)
+    with pytest.raises(ValueError, match="unknown setting"):
+        MonoParams.from_dict({"max_frames": 3})
+
+
+@pytest.mark.parametrize("section", ["bones", "mono", "interpolation", "smoothing"])
+def test_shipped_config_and_schema_defaults_are_the_library_defaults(section):
+    from dataclasses import asdict
+    from pathlib import Path
+
+    import yaml
+    from snakemake.utils import validate
+
+    from hands3d.reconstruction import SmoothingParams
+
+    cls = {"bones": BoneParams, "mono": MonoParams, "interpolation": InterpolationParams,
+           "smoothing": SmoothingParams}[section]
+    repo = Path(__file__).resolve().parents[1]
+    shipped = yaml.safe_load((repo / "config" / "config.yaml").read_text())
+    assert cls.from_dict(shipped[section]) == cls()
+    schema = str(repo / "workflow" / "schemas" / "config.schema.yaml")
+    filled = {"sessions": "x.tsv"}
+    validate(filled, schema)
+    assert asdict(cls.from_dict(filled[section])) == asdict(cls())
