@@ -129,8 +129,14 @@ def test_tiny_demo_workdir_matches_the_workflow_test(tmp_path):
 
 
 def test_dry_run_through_the_profile_groups_each_session(tmp_path, monkeypatch):
-    pytest.importorskip("snakemake_executor_plugin_slurm")
+    # find_spec, not an import: importing the plugin runs its Slurm probes in this process
+    if importlib.util.find_spec("snakemake_executor_plugin_slurm") is None:
+        pytest.skip("the cluster extra (requirements/cluster.txt) is not installed")
     monkeypatch.setenv("HANDS3D_SLURM_ACCOUNT", "lab42")
+    # Where Slurm's commands are installed but no controller runs, the plugin's probes (scontrol
+    # show config) would each wait ~10 s for one; an empty config makes them fail at once.
+    (tmp_path / "slurm.conf").write_text("")
+    monkeypatch.setenv("SLURM_CONF", str(tmp_path / "slurm.conf"))
     load_tiny_demo().make_workdir(tmp_path)
     result = subprocess.run(
         [sys.executable, "-m", "snakemake", "-n", "-s", str(REPO / "Snakefile"), "-d", str(tmp_path),
