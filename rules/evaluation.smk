@@ -34,6 +34,7 @@ rule summary:
         "logs/summary.log",
     benchmark:
         "benchmarks/summary.tsv"
+    localrule: True
     threads: 1
     script:
         "../scripts/summary.py"

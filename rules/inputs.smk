@@ -15,6 +15,7 @@ rule check_inputs:
         "logs/check_inputs/{session}.log",
     benchmark:
         "benchmarks/check_inputs/{session}.tsv"
+    localrule: True  # seconds of header reads: not worth a cluster job
     threads: 1
     script:
         "../scripts/check_inputs.py"
