@@ -114,6 +114,11 @@ mono:
 # (method "interpolated", n_views 0, no reprojection error). No other hand-frame is made up.
 interpolation:
   max_gap_frames: 5              # 0: no interpolated rows
+  max_speed_change_mm: 15.0      # the hand's velocity into and out of the gap (mm/frame) must match the
+                                 # straight line through it this closely (a hand lost while speeding away
+                                 # is not filled in); null: no check
+  max_detection_distance_px: 40.0  # a gap whose filled hand lands further (median px) from the track's own
+                                 # detections in it (seen, not reconstructed) is not filled; null: no check
 
 # Zero-lag smoothing of each track's landmarks over its runs of consecutive frames (never across a
 # longer gap); results/{session}/hands3d_raw.parquet keeps the values before smoothing.

@@ -9,8 +9,8 @@ import pytest
 from conftest import TEMPLATE_HAND, hand_points, landmarks_from_hands
 from hands3d.association import AssociationParams, associate
 from hands3d.bones import BONES, LINKS, bone_lengths, link_lengths
-from hands3d.mono import (HandTerms, MonoParams, _solve_dense, fit_hands, predict_landmarks, solve_skeleton,
-                          start_on_rays)
+from hands3d.mono import (HandTerms, MonoParams, _solve_dense, fit_hands, predict_landmarks, solve_palm_skeleton,
+                          solve_skeleton, start_on_rays)
 from hands3d.projection import project
 from hands3d.reconstruction import (BoneParams, FilterParams, InterpolationParams, TriangulationParams,
                                     reconstruct_session)
@@ -77,7 +77,7 @@ def test_mono_off_and_bones_off_give_stereo_only(rig):
     pd.testing.assert_frame_equal(result.hands3d, result.raw)
 
 
-def test_skeleton_solver_matches_a_dense_solve():
+def test_skeleton_solvers_match_a_dense_solve():
     rng = np.random.default_rng(3)
     n = 4
     diag = rng.normal(size=(n, 21, 3, 3))
@@ -93,6 +93,9 @@ def test_skeleton_solver_matches_a_dense_solve():
     np.testing.assert_allclose(solve_skeleton(diag, off, rhs), expected, atol=1e-10)
     off_links = np.concatenate([off, np.zeros((n, len(LINKS) - len(BONES), 3, 3))], axis=1)
     np.testing.assert_allclose(_solve_dense(diag, off_links, rhs), expected, atol=1e-10)
+    off_links[:, len(BONES):] = 0.3 * rng.normal(size=(n, len(LINKS) - len(BONES), 3, 3))  # palm links
+    np.testing.assert_allclose(solve_palm_skeleton(diag, off_links, rhs), _solve_dense(diag, off_links, rhs),
+                               atol=1e-10)
 
 
 def test_fit_recovers_a_hand_from_one_view_with_its_lengths_and_a_rough_prior(rig):

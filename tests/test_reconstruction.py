@@ -196,3 +196,30 @@ def test_full_reconstruction_keeps_the_schemas_and_the_unsmoothed_values(rig):
     filtered = result.errors[result.errors["stage"] == "filtered"]
     mono_errors = filtered[filtered["frame"].between(20, 22)]
     assert set(mono_errors["camera"]) == {"FC1"}  # a mono point's error is in the view it came from
+
+
+def test_gaps_are_not_filled_against_the_motion_or_the_detections(rig):
+    # the hand speeds away right before an unseen gap and is back right after it: no straight line
+    hands, landmarks, tracks = gappy_scene(rig, {8, 9, 10})
+    fast = {7: [hands[7][0] + [60.0, 0.0, 0.0]], 11: [hands[11][0] + [-60.0, 0.0, 0.0]]}
+    for frame, hs in fast.items():
+        for cam in rig:
+            table = landmarks[cam.name]
+            landmarks[cam.name] = pd.concat([table[table["frame"] != frame], landmarks_from_hands({frame: hs}, cam)],
+                                            ignore_index=True)
+    checked = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(),
+                                  interpolation=InterpolationParams(max_gap_frames=5))
+    assert not (checked.hands3d["method"] == "interpolated").any()
+    unchecked = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(),
+                                    interpolation=InterpolationParams(max_gap_frames=5, max_speed_change_mm=None))
+    assert (unchecked.hands3d["method"] == "interpolated").sum() == 3 * 21
+
+    # the track's own detection in a gap frame (one view, not reconstructed) is far from the filled hand
+    hands, landmarks, tracks = gappy_scene(rig, {8, 9, 10})
+    away = {9: [hands[9][0] + [0.0, 150.0, 0.0]]}
+    landmarks["FC1"] = pd.concat([landmarks["FC1"], landmarks_from_hands(away, rig[0])], ignore_index=True)
+    tracks = conform(pd.concat([tracks, pd.DataFrame([dict(frame=9, camera="FC1", detection=0, hand_id=0,
+                                                           person=0, side="Right")])]), "tracks")
+    contradicted = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(),
+                                       interpolation=InterpolationParams(max_gap_frames=5))
+    assert not (contradicted.hands3d["method"] == "interpolated").any()  # the whole gap, not just frame 9

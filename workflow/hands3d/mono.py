@@ -3,23 +3,29 @@
 One camera's rays fix where each landmark is in the image but hardly its depth. A tracked hand
 seen in one view is therefore solved together with what its track knows:
 
-- its 20 bone lengths from the track's best stereo frames (:mod:`hands3d.bones`);
+- its 20 bone lengths and the 8 distances across its palm from the track's best stereo frames
+  (:mod:`hands3d.bones`): a rigid palm of known size whose image size gives its depth;
 - its landmarks predicted from the nearest stereo frames of the same track (linear interpolation
   between the stereo frames around a gap, the last one held beyond a track's end), a prior whose
   uncertainty grows with the distance in frames;
 - optionally MediaPipe's metric world landmarks, whose bone directions (in a frame aligned with
   the camera) tell which end of a bone is nearer the camera.
 
-:func:`fit_hands` minimises, for H hand-frames at once (63 unknowns each, batched Levenberg-Marquardt
-whose normal equations have the sparsity of the skeleton tree), the sum of
+:func:`fit_hands` minimises, for H hand-frames at once (63 unknowns each, batched Levenberg-Marquardt),
+the sum of
 
     robust reprojection   sum_v,i  w_v rho(|pi_v(X_i) - u_vi|^2 / s^2)          (s = loss_scale_px)
-    bone lengths          sum_b ((|X_c - X_p| - L_b) / sigma_bone)^2
+    link lengths          sum_b ((|X_b - X_a| - L_ab) / sigma_bone)^2     (bones [and palm links])
     landmark prior        sum_i |X_i - P_i|^2 / sigma_prior^2
     bone directions       sum_b |(X_c - X_p) - L_b d_b|^2 / sigma_shape^2
 
-(rho = soft-L1 / Huber / linear as in :mod:`hands3d.triangulation`). The same function refines
-stereo hands with the bone-length terms only.
+(rho = soft-L1 / Huber / linear as in :mod:`hands3d.triangulation`). With the 20 bones alone the
+normal equations have the sparsity of the skeleton tree and are solved by elimination from the
+fingertips (:func:`solve_skeleton`); with the palm links, the fingers are eliminated the same way and
+the palm is solved densely (:func:`solve_palm_skeleton`). A one-view hand's cost has a
+long curved valley (depth against size); each iteration first tries the move along it, a scaling
+of the hand about the camera centre. The same function refines stereo hands with the bone-length
+terms only, and restores the bone lengths of smoothed hands (prior and lengths, no image).
 """
 
 from __future__ import annotations
@@ -37,7 +43,6 @@ from hands3d.projection import project, project_with_jacobian, undistort_normali
 log = logging.getLogger(__name__)
 
 
-
 def _incidence(links: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(K, 21) signed incidence (+1 at a link's second landmark, -1 at its first) and (21, K) |incidence|^T."""
     signed = np.zeros((len(links), N_LANDMARKS))
@@ -48,6 +53,13 @@ def _incidence(links: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 INCIDENCE, ENDS = _incidence(BONES)
 LINK_INCIDENCE, LINK_ENDS = _incidence(LINKS)
+#: the palm's landmarks (wrist, thumb CMC, index/middle/ring/pinky MCP), every palm link joins two of them
+PALM = np.array([0, 1, 5, 9, 13, 17])
+PALM_INDEX = {int(landmark): k for k, landmark in enumerate(PALM)}
+#: bones whose child is a finger joint beyond the palm, in MediaPipe (parent-first) order
+FINGER_BONES = [b for b in range(N_BONES) if BONES[b, 1] not in PALM_INDEX]
+#: links (bones and palm links) between two palm landmarks
+PALM_BLOCK_LINKS = [k for k in range(len(LINKS)) if LINKS[k, 0] in PALM_INDEX and LINKS[k, 1] in PALM_INDEX]
 #: hands solved per batch (bounds the temporaries)
 CHUNK_HANDS = 8192
 
@@ -240,6 +252,44 @@ def solve_skeleton(diag: np.ndarray, off: np.ndarray, rhs: np.ndarray) -> np.nda
     return x
 
 
+def solve_palm_skeleton(diag: np.ndarray, off: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """:func:`solve_skeleton` with the palm links too (off: (H, 28, 3, 3), hands3d.bones.LINKS order).
+
+    The palm links join only palm landmarks (wrist, thumb CMC, the four MCPs), so the fingers are still
+    chains hanging off the palm: they are eliminated from the tips as in :func:`solve_skeleton`, the
+    palm (6 landmarks) is solved as one dense (H, 18, 18) system, then the fingers are substituted back.
+    Returns (H, 21, 3).
+    """
+    n = diag.shape[0]
+    a = diag.copy()
+    g = rhs.copy()
+    inv = np.empty_like(a)
+    with np.errstate(all="ignore"):
+        for b in FINGER_BONES[::-1]:
+            parent, child = LINKS[b]
+            inv[:, child] = _inv3(a[:, child])
+            bt_inv = off[:, b].swapaxes(-1, -2) @ inv[:, child]
+            a[:, parent] -= bt_inv @ off[:, b]
+            g[:, parent] -= (bt_inv @ g[:, child, :, None])[..., 0]
+        palm = np.zeros((n, len(PALM), len(PALM), 3, 3))
+        palm[:, np.arange(len(PALM)), np.arange(len(PALM))] = a[:, PALM]
+        for b in PALM_BLOCK_LINKS:
+            first, second = PALM_INDEX[LINKS[b, 0]], PALM_INDEX[LINKS[b, 1]]
+            palm[:, second, first] += off[:, b]
+            palm[:, first, second] += off[:, b].swapaxes(-1, -2)
+        palm = palm.transpose(0, 1, 3, 2, 4).reshape(n, 3 * len(PALM), 3 * len(PALM))
+        x = np.empty_like(g)
+        try:
+            x[:, PALM] = np.linalg.solve(palm, g[:, PALM].reshape(n, -1, 1)).reshape(n, len(PALM), 3)
+        except np.linalg.LinAlgError:
+            x[:, PALM] = np.stack([np.linalg.lstsq(m, r.ravel(), rcond=None)[0]
+                                   for m, r in zip(palm, g[:, PALM])]).reshape(n, len(PALM), 3)
+        for b in FINGER_BONES:
+            parent, child = LINKS[b]
+            x[:, child] = (inv[:, child] @ (g[:, child] - (off[:, b] @ x[:, parent, :, None])[..., 0])[..., None])[..., 0]
+    return x
+
+
 def _solve_dense(diag: np.ndarray, off: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """:func:`solve_skeleton` for any links (hands3d.bones.LINKS): dense (H, 63, 63) solves."""
     n = diag.shape[0]
@@ -318,7 +368,8 @@ def _fit_chunk(initial, terms, cameras, loss, scale_px, bone_sigma, shape_sigma,
         d = np.einsum("hlii->hli", diag)  # (H, 21, 3)
         floor = 1e-9 * np.maximum(d.max(axis=(1, 2)), 1e-12)[:, None, None]
         damped = diag + (lam[:, None, None] * np.maximum(d, floor) + floor)[..., None] * eye
-        step = -(solve_skeleton(damped, off, grad) if off.shape[1] == N_BONES else _solve_dense(damped, off, grad))
+        step = -(solve_skeleton(damped, off, grad) if off.shape[1] == N_BONES
+                  else solve_palm_skeleton(damped, off, grad))
         ok = np.isfinite(step).all(axis=(1, 2))
         step[~ok] = 0.0
         c_cost = _evaluate(x + step, t, *args, False)

@@ -14,7 +14,9 @@ Stage order:
    same filters apply (method "mono", n_views 1);
 4. interpolation: a gap of at most `max_gap_frames` frames between two reconstructed hand-frames of
    a track is filled by linear interpolation (method "interpolated", n_views 0, no reprojection
-   error); no other hand-frame is made up;
+   error), unless the hand entered or left the gap at a speed unlike the straight line through it,
+   or the filled hand would contradict one of the track's own detections in the gap; no other
+   hand-frame is made up;
 5. smoothing (:mod:`hands3d.smoothing`) of every track's landmarks, after which (with bones on)
    each hand gets its track's bone lengths back with the smallest change of its landmarks; the
    unsmoothed values are kept (:attr:`Reconstruction.raw`, results/{session}/hands3d_raw.parquet).
@@ -26,6 +28,7 @@ from __future__ import annotations
 
 import logging
 import time
+import warnings
 from dataclasses import asdict, dataclass, fields
 from typing import Any, Mapping, Sequence
 
@@ -36,7 +39,7 @@ from hands3d.bones import BONES, LINKS, N_BONES, BoneParams, track_bone_lengths
 from hands3d.camera import Camera
 from hands3d.mono import HandTerms, MonoParams, fit_hands, mediapipe_directions, predict_landmarks, start_on_rays
 from hands3d.projection import project
-from hands3d.smoothing import SmoothingParams, information, ray_information, smooth_tracks
+from hands3d.smoothing import SmoothingParams, information, ray_information, runs, smooth_tracks
 from hands3d.tables import conform, empty_table
 from hands3d.triangulation import triangulate
 
@@ -91,10 +94,21 @@ class InterpolationParams:
     """Config section `interpolation`: short gaps of a track filled between two reconstructed frames."""
 
     max_gap_frames: int = 5  # longest run of missing frames that is filled; 0: none
+    # a gap is filled only if the hand's velocity (mm/frame) into and out of it differs from the straight line
+    # through it by no more than this; None: no check
+    max_speed_change_mm: float | None = 15.0
+    # a filled hand must project within this median distance (px) of the track's own detections in that frame,
+    # where it has any (seen but not reconstructed); None: no check
+    max_detection_distance_px: float | None = 40.0
 
     def __post_init__(self) -> None:
         if self.max_gap_frames < 0:
             raise ValueError(f"interpolation.max_gap_frames must be >= 0, got {self.max_gap_frames}")
+        if self.max_detection_distance_px is not None and not self.max_detection_distance_px > 0:
+            raise ValueError("interpolation.max_detection_distance_px must be > 0 or None, got "
+                             f"{self.max_detection_distance_px}")
+        if self.max_speed_change_mm is not None and not self.max_speed_change_mm > 0:
+            raise ValueError(f"interpolation.max_speed_change_mm must be > 0 or None, got {self.max_speed_change_mm}")
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any] | None) -> "InterpolationParams":
@@ -198,6 +212,7 @@ def reconstruct_session(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFr
     mono = mono if mono is not None and mono.enabled else None
     smoothing = smoothing if smoothing is not None and smoothing.enabled else None
     max_gap = interpolation.max_gap_frames if interpolation is not None else 0
+    max_speed_change = interpolation.max_speed_change_mm if interpolation is not None else None
     cameras = list(cameras)
     obs = gather_observations(landmarks, tracks, cameras)
     n_hands = len(obs.keys)
@@ -267,7 +282,10 @@ def reconstruct_session(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFr
     done = np.flatnonzero(method != "")
     keys = obs.keys.iloc[done].reset_index(drop=True)
     hands = _Hands(keys, points[done], method[done], used[done], weights[done], obs.pixels[done])
-    hands = hands.concat(_interpolate(hands, max_gap, len(cameras)))
+    filled = _interpolate(hands, max_gap, len(cameras), max_speed_change)
+    if interpolation is not None and interpolation.max_detection_distance_px is not None and len(filled.keys):
+        filled = _consistent_with_detections(filled, obs, cameras, interpolation.max_detection_distance_px)
+    hands = hands.concat(filled)
     raw_points = hands.points
 
     # 5. smoothing
@@ -406,13 +424,30 @@ class _Hands:
                         for f in ("points", "method", "used", "weights", "pixels")))
 
 
-def _interpolate(hands: _Hands, max_gap: int, n_views: int) -> _Hands:
-    """Hand-frames filling every gap of at most `max_gap` frames between two reconstructed frames of a track."""
+def _interpolate(hands: _Hands, max_gap: int, n_views: int, max_speed_change: float | None = None) -> _Hands:
+    """Hand-frames filling every gap of at most `max_gap` frames between two reconstructed frames of a track
+    (and, with `max_speed_change` (mm/frame), whose hand's velocity just before and after the gap differs from
+    the straight line through it by no more than that)."""
     frame, track = hands.keys["frame"].to_numpy(), hands.keys["hand_id"].to_numpy()
     order = np.lexsort((frame, track))
     f, t = frame[order], track[order]
     step = np.diff(f)
     gap = np.flatnonzero((t[1:] == t[:-1]) & (step > 1) & (step <= max_gap + 1)) if max_gap > 0 else np.zeros(0, int)
+    if max_speed_change is not None and gap.size:
+        # the hand must enter and leave the gap moving as the straight line through it says: a hand that was
+        # speeding away when it was lost (a fast gesture, a hand leaving and coming back) is not filled in
+        centre = np.nanmean(hands.points[order], axis=1)  # (R, 3), sorted
+        v_gap = (centre[gap + 1] - centre[gap]) / step[gap][:, None]
+        ok = np.ones(gap.size, dtype=bool)
+        before, after = gap - 1, gap + 2
+        has_in = (before >= 0) & (t[np.maximum(before, 0)] == t[gap]) & (f[gap] - f[np.maximum(before, 0)] == 1)
+        has_out = ((after < len(f)) & (t[np.minimum(after, len(f) - 1)] == t[gap])
+                   & (f[np.minimum(after, len(f) - 1)] - f[gap + 1] == 1))
+        v_in = centre[gap] - centre[np.maximum(before, 0)]
+        v_out = centre[np.minimum(after, len(f) - 1)] - centre[gap + 1]
+        ok &= ~has_in | (np.linalg.norm(v_in - v_gap, axis=1) <= max_speed_change)
+        ok &= ~has_out | (np.linalg.norm(v_out - v_gap, axis=1) <= max_speed_change)
+        gap = gap[ok]
     n_fill = step[gap] - 1
     a = np.repeat(order[gap], n_fill)  # reconstructed hand-frame before each filled frame
     b = np.repeat(order[gap + 1], n_fill)  # ... and after it
@@ -424,6 +459,40 @@ def _interpolate(hands: _Hands, max_gap: int, n_views: int) -> _Hands:
     n = len(new_frame)
     return _Hands(keys, points, np.full(n, "interpolated", dtype=object), np.zeros((n, n_views), bool),
                   np.zeros((n, n_views)), np.full((n, N_LANDMARKS, n_views, 2), np.nan))
+
+
+def _consistent_with_detections(filled: _Hands, obs: HandObservations, cameras: Sequence[Camera],
+                                max_distance_px: float) -> _Hands:
+    """The filled hand-frames whose hand projects near the track's own detections in that frame, if it has any
+    (a tracked hand-frame that no step reconstructed): a filled hand never contradicts what a view saw."""
+    order = np.lexsort((filled.keys["frame"].to_numpy(), filled.keys["hand_id"].to_numpy()))
+    index = pd.Series(np.arange(len(obs.keys)), index=pd.MultiIndex.from_frame(obs.keys[["frame", "hand_id"]]))
+    row = index.reindex(pd.MultiIndex.from_frame(filled.keys[["frame", "hand_id"]])).to_numpy()
+    tracked = np.flatnonzero(np.isfinite(row))
+    ok = np.ones(len(filled.keys), dtype=bool)
+    for v, camera in enumerate(cameras):
+        seen = obs.pixels[row[tracked].astype(int), :, v]  # (T, 21, 2)
+        has = np.isfinite(seen).all(axis=-1).any(axis=-1)
+        if not has.any():
+            continue
+        rows = tracked[has]
+        distance = np.linalg.norm(project(filled.points[rows], camera) - seen[has], axis=-1)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            median = np.nanmedian(distance, axis=1)
+        ok[rows] &= ~(median > max_distance_px)
+    # a gap with one contradicted frame is dropped whole (the gaps of a track are its runs of filled frames)
+    gap = runs(*(np.asarray(a)[order] for a in (filled.keys["hand_id"], filled.keys["frame"])))
+    order_ok = ok[order]
+    bad_gap = np.zeros(gap.max() + 1 if gap.size else 0, dtype=bool)
+    np.logical_or.at(bad_gap, gap, ~order_ok)
+    ok[order] = ~bad_gap[gap]
+    if not ok.all():
+        log.info("interpolation: %d filled hand-frames dropped, their gap contradicts the track's own detections",
+                 int((~ok).sum()))
+    keep = np.flatnonzero(ok)
+    return _Hands(filled.keys.iloc[keep].reset_index(drop=True), filled.points[keep], filled.method[keep],
+                  filled.used[keep], filled.weights[keep], filled.pixels[keep])
 
 
 def _hands_table(hands: _Hands, points: np.ndarray, cameras: Sequence[Camera]) -> tuple[pd.DataFrame, np.ndarray]:

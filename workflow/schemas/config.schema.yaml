@@ -129,6 +129,8 @@ properties:
     default: {}
     properties:
       max_gap_frames: {type: integer, minimum: 0, maximum: 1000, default: 5}
+      max_speed_change_mm: {type: [number, "null"], exclusiveMinimum: 0, default: 15.0}
+      max_detection_distance_px: {type: [number, "null"], exclusiveMinimum: 0, default: 40.0}
     additionalProperties: false
   smoothing:
     type: object
