@@ -109,6 +109,8 @@ mono:
   max_prior_sigmas: 1.5          # drop a fit whose hand ends this many prior sigmas from its prediction
                                  # (a detection of another hand, an unpredictable motion); null: keep all
   shape_sigma_mm: 25.0           # MediaPipe world-landmark bone directions; null: not used
+  from_failed_stereo: false      # true: also hand-frames seen by two views whose stereo result failed the
+                                 # filters (from the view that fits the track best): +1-3 % recall
 
 # Short gaps of a track between two reconstructed frames are filled by linear interpolation
 # (method "interpolated", n_views 0, no reprojection error). No other hand-frame is made up.

@@ -8,8 +8,9 @@ Stage order:
    completeness and plausibility: the stereo hand-frames;
 2. bones (:mod:`hands3d.bones`): per track, 20 bone lengths from its best stereo frames; the stereo
    hands are refined again as whole hands with these lengths as soft constraints;
-3. mono (:mod:`hands3d.mono`): a tracked hand-frame without a stereo result but seen by a confident
-   view is solved from that view's landmarks with the track's bone lengths, its landmarks
+3. mono (:mod:`hands3d.mono`): a tracked hand-frame seen by one confident view (with
+   `from_failed_stereo`, also one seen by two whose stereo result failed the filters, from its
+   best-fitting view) is solved from that view's landmarks with the track's bone lengths, its landmarks
    predicted from the nearest stereo frames, and MediaPipe's world-landmark bone directions; the
    same filters apply (method "mono", n_views 1);
 4. interpolation: a gap of at most `max_gap_frames` frames between two reconstructed hand-frames of
@@ -266,9 +267,12 @@ def reconstruct_session(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFr
     method = np.where(stereo, "stereo", "").astype(object)
     used = stereo[:, None] & kept_view
 
-    # 3. mono: hand-frames without a stereo result, from one confident view
+    # 3. mono: hand-frames seen by one confident view (or, if asked, whose stereo result failed the filters)
     if mono is not None:
-        mono_points, mono_view, mono_keep = _mono(obs, weights, kept_view & ~stereo[:, None], complete, points,
+        candidates = kept_view & ~stereo[:, None]
+        if not mono.from_failed_stereo:
+            candidates &= kept_view.sum(axis=1, keepdims=True) == 1  # seen by one (confident) view only
+        mono_points, mono_view, mono_keep = _mono(obs, weights, candidates, complete, points,
                                                   track_lengths if bones is not None else None, cameras,
                                                   mono, filtering, fit_kwargs)
         rows = np.flatnonzero(mono_view >= 0)

@@ -123,6 +123,7 @@ properties:
       prior_sigma_growth_mm: {type: number, minimum: 0, default: 8.0}
       max_prior_sigmas: {type: [number, "null"], exclusiveMinimum: 0, default: 1.5}
       shape_sigma_mm: {type: [number, "null"], exclusiveMinimum: 0, default: 25.0}
+      from_failed_stereo: {type: boolean, default: false}
     additionalProperties: false
   interpolation:
     type: object
