@@ -6,6 +6,7 @@ rule evaluate_session:
         landmarks=landmark_files,
         tracks="results/{session}/tracks.parquet",
         hands3d="results/{session}/hands3d.parquet",
+        hands3d_raw="results/{session}/hands3d_raw.parquet",
         calibrations=calibration_files,
         ground_truth=ground_truth_file,
     output:

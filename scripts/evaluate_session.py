@@ -1,7 +1,5 @@
 """Snakemake adapter: per-session summary and, where ground truth exists, its metrics."""
 
-from pathlib import Path
-
 from hands3d.calibration import load_cameras
 from hands3d.evaluation import evaluate
 from hands3d.logs import log_to_file
@@ -14,15 +12,13 @@ cameras = load_cameras(list(zip(names, snakemake.input.calibrations)))
 landmarks = {name: read_table(path, "landmarks") for name, path in zip(names, snakemake.input.landmarks)}
 frames = {name: read_metadata(path)["video_facts"]["frames"] for name, path in zip(names, snakemake.input.landmarks)}
 hands3d = read_table(snakemake.input.hands3d, "hands3d")
-# the unsmoothed values, written by the same job as hands3d.parquet (so present whenever it is)
-raw_path = Path(snakemake.input.get("hands3d_raw", Path(snakemake.input.hands3d).with_name("hands3d_raw.parquet")))
-raw = read_table(raw_path, "hands3d") if raw_path.exists() else None
+raw = read_table(snakemake.input.hands3d_raw, "hands3d")  # before temporal smoothing
 metrics = raw_metrics = None
 if snakemake.input.ground_truth:
     truth = read_table(snakemake.input.ground_truth[0], "ground_truth")
     threshold = snakemake.params.evaluation["match_threshold"]
     metrics = evaluate(hands3d, truth, cameras, match_threshold=threshold, landmarks=landmarks)
-    raw_metrics = evaluate(raw, truth, cameras, match_threshold=threshold) if raw is not None else None
+    raw_metrics = evaluate(raw, truth, cameras, match_threshold=threshold)
 summary = session_summary(snakemake.wildcards.session, landmarks, frames,
                           read_table(snakemake.input.tracks, "tracks"), hands3d, metrics, raw, raw_metrics)
 write_json(summary, snakemake.output[0])
