@@ -6,7 +6,7 @@ from pathlib import Path
 
 from snakemake.utils import min_version, validate
 
-from hands3d.provenance import source_hash
+from hands3d.provenance import code_fingerprint
 from hands3d.sheet import load_sessions
 
 min_version("9.0")
@@ -27,22 +27,25 @@ wildcard_constraints:
     camera="[A-Za-z0-9_-]+",
 
 
-# Library code behind each stage; a change reruns that stage (see hands3d.provenance).
+# Library code behind each stage: every hands3d module its scripts import, transitively; a change
+# reruns that stage and what depends on it (see hands3d.provenance).
+def _scripts(*names):
+    return [Path(workflow.basedir) / "scripts" / f"{name}.py" for name in names]
+
+
 CODE = {
-    "demo": source_hash(["hands3d.synthetic", "hands3d.camera", "hands3d.calibration", "hands3d.tables"]),
-    "inputs": source_hash(["hands3d.inputs", "hands3d.video", "hands3d.calibration", "hands3d.camera"]),
-    "landmarks": source_hash(["hands3d.landmarks", "hands3d.video", "hands3d.tables"]),
-    "association": source_hash(["hands3d.association", "hands3d.calibration", "hands3d.camera",
-                                "hands3d.projection", "hands3d.triangulation", "hands3d.tables"]),
-    "triangulation": source_hash(["hands3d.reconstruction", "hands3d.triangulation", "hands3d.projection",
-                                  "hands3d.bones", "hands3d.mono", "hands3d.smoothing",
-                                  "hands3d.calibration", "hands3d.camera", "hands3d.tables"]),
-    "plots": source_hash(["hands3d.plots", "hands3d.exports"]),
-    "overlays": source_hash(["hands3d.overlay", "hands3d.faces", "hands3d.exports", "hands3d.projection",
-                             "hands3d.video", "hands3d.calibration", "hands3d.camera", "hands3d.tables"]),
-    "exports": source_hash(["hands3d.exports", "hands3d.tables"]),
-    "evaluation": source_hash(["hands3d.evaluation", "hands3d.summary", "hands3d.bones", "hands3d.baselines",
-                               "hands3d.association", "hands3d.projection", "hands3d.tables"]),
+    stage: code_fingerprint(*_scripts(*scripts))
+    for stage, scripts in {
+        "demo": ["synthesize_demo"],
+        "inputs": ["check_inputs"],
+        "landmarks": ["extract_landmarks"],
+        "association": ["associate_hands"],
+        "triangulation": ["triangulate_hands"],
+        "plots": ["plot_reprojection_error", "plot_hands"],
+        "overlays": ["overlay_video"],
+        "exports": ["export_wide_csv", "export_trc"],
+        "evaluation": ["evaluate_session", "summary"],
+    }.items()
 }
 
 

@@ -46,3 +46,25 @@ def test_order_and_duplicates_do_not_matter(package):
 def test_unknown_module_is_an_error():
     with pytest.raises(ModuleNotFoundError, match="hands3d.nope"):
         source_hash(["hands3d.nope"])
+
+
+def test_closure_follows_imports_transitively(package):
+    from hands3d.provenance import module_closure
+
+    (package / "stage.py").write_text("from fakepkg.sub import deep\n\ndef f():\n    import fakepkg.helper\n")
+    (package / "helper.py").write_text("Z = 1\n")
+    (package / "unused.py").write_text("W = 1\n")
+    assert module_closure(["fakepkg.stage"]) == ["fakepkg.helper", "fakepkg.stage", "fakepkg.sub", "fakepkg.sub.deep"]
+
+
+def test_every_stage_fingerprint_covers_the_modules_its_script_imports():
+    from pathlib import Path
+
+    from hands3d.provenance import code_fingerprint, imported_modules, module_closure
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "triangulate_hands.py"
+    closure = module_closure(imported_modules(script))
+    # the script imports the stage; the stage imports the geometry, and that is covered too
+    assert {"hands3d.reconstruction", "hands3d.triangulation", "hands3d.projection", "hands3d.settings"} <= set(closure)
+    assert "hands3d.landmarks" not in closure and "hands3d.association" not in closure
+    assert code_fingerprint(script) == code_fingerprint(script)

@@ -9,10 +9,12 @@ as anipose's limb-length terms do.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
+
+from hands3d.settings import from_section
 
 log = logging.getLogger(__name__)
 
@@ -27,16 +29,6 @@ N_BONES = len(BONES)
 PALM_LINKS = np.array([(1, 5), (5, 9), (9, 13), (13, 17), (1, 9), (5, 13), (9, 17), (5, 17)])
 #: bones, then palm links: the landmark pairs whose distances a track keeps
 LINKS = np.vstack([BONES, PALM_LINKS])
-
-
-def from_section(cls: type, section: str, values: Mapping[str, Any] | None) -> Any:
-    """Build a frozen settings dataclass from a config section; unknown keys are an error naming it."""
-    values = dict(values or {})
-    known = {f.name for f in fields(cls)}
-    unknown = sorted(set(values) - known)
-    if unknown:
-        raise ValueError(f"{section}: unknown setting(s) {unknown}; known: {sorted(known)}")
-    return cls(**values)
 
 
 @dataclass(frozen=True)

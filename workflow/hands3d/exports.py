@@ -18,6 +18,8 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
+from hands3d.bones import BONES  # noqa: F401  (re-exported for figures and videos)
+
 log = logging.getLogger(__name__)
 
 N_LANDMARKS = 21
@@ -30,11 +32,6 @@ LANDMARK_NAMES = (
     "RING_FINGER_MCP", "RING_FINGER_PIP", "RING_FINGER_DIP", "RING_FINGER_TIP",
     "PINKY_MCP", "PINKY_PIP", "PINKY_DIP", "PINKY_TIP",
 )
-#: (parent, child) landmark pairs of the MediaPipe hand skeleton, four per finger from the wrist out
-#: (thumb, index, middle, ring, pinky). The same as hands3d.reconstruction.BONES (a test checks it);
-#: kept here so that figures and videos do not import the reconstruction stage.
-BONES = np.array([(0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (0, 9), (9, 10), (10, 11),
-                  (11, 12), (0, 13), (13, 14), (14, 15), (15, 16), (0, 17), (17, 18), (18, 19), (19, 20)])
 TRC_UNITS = {"mm": 1.0, "m": 1e-3}
 
 

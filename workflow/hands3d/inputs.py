@@ -8,10 +8,11 @@ their common frames, or rejected, as configured.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 from hands3d.calibration import load_cameras, validate_rig
+from hands3d.settings import from_section
 from hands3d.video import VideoError, probe_video
 
 log = logging.getLogger(__name__)
@@ -26,11 +27,7 @@ class InputParams:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "InputParams":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"inputs: unknown setting(s) {unknown}; known: {sorted(known)}")
-        params = cls(**values)
+        params = from_section(cls, "inputs", values)
         if params.on_mismatch not in ("warn", "fail"):
             raise ValueError(f"inputs.on_mismatch must be 'warn' or 'fail', not {params.on_mismatch!r}")
         return params

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from hands3d.tables import SCHEMAS, conform, empty_table
+from hands3d.settings import from_section
 from hands3d.video import iter_frames, probe_video
 
 log = logging.getLogger(__name__)
@@ -33,11 +34,7 @@ class LandmarkParams:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "LandmarkParams":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"landmarks: unknown setting(s) {unknown}; known: {sorted(known)}")
-        return cls(**values)
+        return from_section(cls, "landmarks", values)
 
 
 def correct_handedness(label: str, mirrored: bool) -> str:

@@ -36,7 +36,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from hands3d.bones import BONES, LINKS, N_BONES, N_LANDMARKS, bone_residuals, from_section
+from hands3d.bones import BONES, LINKS, N_BONES, N_LANDMARKS, bone_residuals
+from hands3d.settings import from_section
 from hands3d.camera import Camera
 from hands3d.projection import project, project_with_jacobian, undistort_normalized
 

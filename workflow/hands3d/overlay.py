@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 import os
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -28,6 +28,7 @@ from hands3d.exports import BONES, stack_hands3d
 from hands3d.faces import FaceBlurrer, FaceParams
 from hands3d.projection import project
 from hands3d.video import iter_frames, probe_video
+from hands3d.settings import from_section
 
 log = logging.getLogger(__name__)
 
@@ -58,11 +59,7 @@ class OverlayParams:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "OverlayParams":
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"overlays: unknown setting(s) {unknown}; known: {sorted(known)}")
-        return cls(**values)
+        return from_section(cls, "overlays", values)
 
     @property
     def faces(self) -> FaceParams:

@@ -1,16 +1,64 @@
 """Fingerprints of the library code behind each stage.
 
 Snakemake reruns a job when its `params` change but does not look into the modules a script
-imports. Each rule therefore carries, as a param, a hash of the source files of the modules it
-runs: editing the library reruns exactly the stages that use the edited code.
+imports. Each rule therefore carries, as a param, a hash of the source of every hands3d module its
+script imports, directly or through other hands3d modules: editing the library reruns exactly the
+stages whose code changed, and no others.
 """
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib.util
 from pathlib import Path
 from typing import Iterable
+
+PACKAGE = "hands3d"
+
+
+def module_files(name: str) -> list[Path]:
+    """Source files of a module, or of every module below a package."""
+    spec = importlib.util.find_spec(name)
+    if spec is None or (spec.origin is None and not spec.submodule_search_locations):
+        raise ModuleNotFoundError(f"cannot fingerprint {name}: module not found")
+    if spec.submodule_search_locations:
+        return sorted(p for root in spec.submodule_search_locations for p in Path(root).rglob("*.py"))
+    return [Path(spec.origin)]
+
+
+def imported_modules(path: str | Path, package: str = PACKAGE) -> set[str]:
+    """Names of the modules of `package` that a Python file imports (absolute imports only)."""
+    tree = ast.parse(Path(path).read_text(), filename=str(path))
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names if a.name.split(".")[0] == package)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            if node.module.split(".")[0] != package:
+                continue
+            names.add(node.module)
+            for alias in node.names:  # `from hands3d import tables` imports a module
+                candidate = f"{node.module}.{alias.name}"
+                if importlib.util.find_spec(node.module).submodule_search_locations and \
+                        importlib.util.find_spec(candidate) is not None:
+                    names.add(candidate)
+    names.discard(package)
+    return names
+
+
+def module_closure(modules: Iterable[str]) -> list[str]:
+    """The named modules and every module of their package they import, transitively, sorted."""
+    seen: set[str] = set()
+    todo = list(modules)
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.add(name)
+        for path in module_files(name):
+            todo.extend(imported_modules(path, name.split(".")[0]) - seen)
+    return sorted(seen)
 
 
 def source_hash(modules: Iterable[str]) -> str:
@@ -20,14 +68,15 @@ def source_hash(modules: Iterable[str]) -> str:
     """
     digest = hashlib.sha256()
     for name in sorted(set(modules)):
-        spec = importlib.util.find_spec(name)
-        if spec is None or (spec.origin is None and not spec.submodule_search_locations):
-            raise ModuleNotFoundError(f"cannot fingerprint {name}: module not found")
-        if spec.submodule_search_locations:
-            files = sorted(p for root in spec.submodule_search_locations for p in Path(root).rglob("*.py"))
-        else:
-            files = [Path(spec.origin)]
-        for path in files:
+        for path in module_files(name):
             digest.update(f"{name}:{path.name}".encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
+
+
+def code_fingerprint(*scripts: str | Path) -> str:
+    """Hash of every hands3d module the given scripts import, directly or transitively."""
+    modules: set[str] = set()
+    for script in scripts:
+        modules |= imported_modules(script)
+    return source_hash(module_closure(modules))

@@ -30,7 +30,7 @@ from __future__ import annotations
 import logging
 import time
 import warnings
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -40,6 +40,7 @@ from hands3d.bones import BONES, LINKS, N_BONES, BoneParams, track_bone_lengths
 from hands3d.camera import Camera
 from hands3d.mono import HandTerms, MonoParams, fit_hands, mediapipe_directions, predict_landmarks, start_on_rays
 from hands3d.projection import project
+from hands3d.settings import from_section
 from hands3d.smoothing import SmoothingParams, information, ray_information, runs, smooth_tracks
 from hands3d.tables import conform, empty_table
 from hands3d.triangulation import triangulate
@@ -50,14 +51,6 @@ N_LANDMARKS = 21
 __all__ = ["BONES", "BoneParams", "FilterParams", "HandObservations", "InterpolationParams", "MonoParams",
            "Reconstruction", "SmoothingParams", "TriangulationParams", "gather_observations", "plausible_hands",
            "reconstruct", "reconstruct_session"]
-
-
-def _from_dict(cls: type, section: str, values: Mapping[str, Any]) -> Any:
-    known = {f.name for f in fields(cls)}
-    unknown = sorted(set(values) - known)
-    if unknown:
-        raise ValueError(f"{section}: unknown setting(s) {unknown}; known: {sorted(known)}")
-    return cls(**values)
 
 
 @dataclass(frozen=True)
@@ -72,7 +65,7 @@ class TriangulationParams:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "TriangulationParams":
-        return _from_dict(cls, "triangulation", values)
+        return from_section(cls, "triangulation", values)
 
 
 @dataclass(frozen=True)
@@ -87,7 +80,7 @@ class FilterParams:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "FilterParams":
-        return _from_dict(cls, "filtering", values)
+        return from_section(cls, "filtering", values)
 
 
 @dataclass(frozen=True)
@@ -113,7 +106,7 @@ class InterpolationParams:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any] | None) -> "InterpolationParams":
-        return _from_dict(cls, "interpolation", values or {})
+        return from_section(cls, "interpolation", values or {})
 
 
 @dataclass(frozen=True)
@@ -237,7 +230,7 @@ def reconstruct_session(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFr
     points = np.where(keep[..., None], points, np.nan)
     stereo = keep.any(axis=1)
     complete = keep.all(axis=1)
-    frames, ids = obs.keys["frame"].to_numpy(), obs.keys["hand_id"].to_numpy()
+    ids = obs.keys["hand_id"].to_numpy()
     log.info("%d hand-frames, %d triangulated points before filtering, %d after (%d complete hands)",
              n_hands, int((unfiltered.n_views >= 2).sum()), int(keep.sum()), int(complete.sum()))
 

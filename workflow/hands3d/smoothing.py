@@ -26,7 +26,7 @@ from typing import Any, Mapping
 import numpy as np
 from scipy.linalg import solveh_banded
 
-from hands3d.bones import from_section
+from hands3d.settings import from_section
 
 log = logging.getLogger(__name__)
 
