@@ -55,17 +55,19 @@ def check_session(session: str, videos: Mapping[str, str], calibrations: Sequenc
             warnings.append(f"video {info.path}: the container gives no frame count")
     counts = {c: i.frame_count for c, i in infos.items() if i.frame_count > 0}
     rates = {c: i.fps for c, i in infos.items()}
+    mismatch: list[str] = []
     if counts and len(set(counts.values())) > 1:
-        warnings.append(f"session {session}: cameras have different frame counts "
-                        + ", ".join(f"{c} {n} ({infos[c].path})" for c, n in counts.items())
-                        + f"; processing the common {min(counts.values())} frames")
+        mismatch.append(f"session {session}: cameras have different frame counts "
+                        + ", ".join(f"{c} {n} ({infos[c].path})" for c, n in counts.items()))
     reference = max(rates.values())
     if any(abs(r - reference) > params.fps_tolerance * reference for r in rates.values()):
-        warnings.append(f"session {session}: cameras have different frame rates "
+        mismatch.append(f"session {session}: cameras have different frame rates "
                         + ", ".join(f"{c} {r:.3f} fps ({infos[c].path})" for c, r in rates.items()))
-    mismatch = [w for w in warnings if "different" in w]
     if mismatch and params.on_mismatch == "fail":
         raise ValueError("; ".join(mismatch) + " (inputs.on_mismatch is 'fail')")
+    if mismatch:
+        common = f"; processing the common {min(counts.values())} frames" if counts else ""
+        warnings += [m + common for m in mismatch]
     for warning in warnings:
         log.warning(warning)
     return {
