@@ -19,15 +19,10 @@ import argparse
 from pathlib import Path
 
 import pandas as pd
-import yaml
-from snakemake.utils import validate
 
 from hands3d.association import AssociationParams
-from hands3d.calibration import load_cameras
-from hands3d.comparison import compare_associations
+from hands3d.comparison import compare_associations, load_config, sessions_with_results
 from hands3d.reconstruction import FilterParams, TriangulationParams
-from hands3d.sheet import load_sessions
-from hands3d.tables import read_table
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -40,33 +35,25 @@ def main() -> None:
                         help="switch off the reprojection-error and plausibility filters (completeness stays): "
                              "measures the association alone, as the thesis' pipeline had no such filters")
     args = parser.parse_args()
-    config = yaml.safe_load(Path(args.configfile).read_text())
-    validate(config, str(REPO / "workflow" / "schemas" / "config.schema.yaml"))
-    sheet = load_sessions(config["sessions"])
-    sessions = args.sessions or [s for s in dict.fromkeys(sheet["session"])
-                                 if sheet.loc[sheet["session"] == s, "ground_truth"].iloc[0]]
+    config = load_config(args.configfile)
     filtering = FilterParams.from_dict(config["filtering"])
     if args.no_filters:
         filtering = FilterParams(min_confidence=0.0, max_reprojection_error_px=None, require_complete=True,
                                  max_bone_length=None, max_hand_span=None)
     tables = []
-    for session in sessions:
-        rows = sheet[sheet["session"] == session]
-        names = list(rows["camera"])
-        cameras = load_cameras(list(zip(names, rows["calibration"])))
-        landmarks = {n: read_table(f"results/{session}/landmarks/{n}.parquet", "landmarks") for n in names}
+    for loaded in sessions_with_results(config, args.sessions):
         table = compare_associations(
-            landmarks, cameras, read_table(rows["ground_truth"].iloc[0], "ground_truth"),
+            loaded.landmarks, loaded.cameras, loaded.ground_truth,
             AssociationParams.from_dict(config["association"]),
             TriangulationParams.from_dict(config["triangulation"]),
             filtering,
             config["evaluation"]["match_threshold"],
         )
-        tables.append(table.rename_axis("method").reset_index().assign(session=session))
+        tables.append(table.rename_axis("method").reset_index().assign(session=loaded.session))
     result = pd.concat(tables).set_index(["session", "method"])
     with pd.option_context("display.width", 200, "display.max_columns", 20, "display.float_format", "{:.3f}".format):
         print(result)
-    for session in sessions:
+    for session in result.index.get_level_values("session").unique():
         ours, perfect = result.loc[(session, "hands3d"), "recall"], result.loc[(session, "perfect"), "recall"]
         print(f"{session}: recall of hands3d / perfect association = {ours / perfect:.3f}")
 

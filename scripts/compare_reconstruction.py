@@ -20,12 +20,9 @@ import argparse
 from pathlib import Path
 
 import pandas as pd
-import yaml
-from snakemake.utils import validate
 
-from hands3d.calibration import load_cameras
+from hands3d.comparison import load_config, sessions_with_results
 from hands3d.evaluation import COMPARISON_STEPS, TARGETS, compare_reconstructions
-from hands3d.sheet import load_sessions
 from hands3d.tables import read_table
 
 REPO = Path(__file__).resolve().parents[1]
@@ -38,22 +35,13 @@ def main() -> None:
     parser.add_argument("--sessions", nargs="*", help="sessions to compare (default: all with ground truth)")
     parser.add_argument("--steps", action="store_true", help="also reconstruct with each step added in turn")
     args = parser.parse_args()
-    config = yaml.safe_load(Path(args.configfile).read_text())
-    validate(config, str(REPO / "workflow" / "schemas" / "config.schema.yaml"))
-    sheet = load_sessions(config["sessions"])
-    sessions = args.sessions or [s for s in dict.fromkeys(sheet["session"])
-                                 if sheet.loc[sheet["session"] == s, "ground_truth"].iloc[0]]
+    config = load_config(args.configfile)
     steps = list(COMPARISON_STEPS) if args.steps else ["stereo_only", "full"]
     tables = {}
-    for session in sessions:
-        rows = sheet[sheet["session"] == session]
-        names = list(rows["camera"])
-        cameras = load_cameras(list(zip(names, rows["calibration"])))
-        landmarks = {n: read_table(f"results/{session}/landmarks/{n}.parquet", "landmarks") for n in names}
-        tables[session] = compare_reconstructions(
-            landmarks, read_table(f"results/{session}/tracks.parquet", "tracks"), cameras,
-            read_table(rows["ground_truth"].iloc[0], "ground_truth"), {s: config[s] for s in SECTIONS},
-            config["evaluation"]["match_threshold"], steps)
+    for loaded in sessions_with_results(config, args.sessions):
+        tables[loaded.session] = compare_reconstructions(
+            loaded.landmarks, read_table(f"results/{loaded.session}/tracks.parquet", "tracks"), loaded.cameras,
+            loaded.ground_truth, {s: config[s] for s in SECTIONS}, config["evaluation"]["match_threshold"], steps)
     result = pd.concat(tables, names=["session", "reconstruction"])
     with pd.option_context("display.width", 250, "display.max_columns", 30, "display.float_format", "{:.3f}".format):
         print(result.T)
