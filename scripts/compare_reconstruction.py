@@ -21,8 +21,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from hands3d.comparison import load_config, sessions_with_results
-from hands3d.evaluation import COMPARISON_STEPS, TARGETS, compare_reconstructions
+from hands3d.comparison import COMPARISON_STEPS, TARGETS, compare_reconstructions, load_config, sessions_with_results
 from hands3d.tables import read_table
 
 REPO = Path(__file__).resolve().parents[1]

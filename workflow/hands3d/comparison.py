@@ -1,8 +1,9 @@
-"""Association methods side by side on the same MediaPipe detections, scored against ground truth.
+"""Methods side by side on the same detections, scored against ground truth.
 
-Three ways to turn one session's detections into tracks: ours (`hands3d.association`), the
-thesis' detection-order pairing, and perfect (ground-truth-assisted) association. Each goes through
-the same triangulation and filters, then the same evaluation.
+Association: hands3d's (`hands3d.association`), the thesis' detection-order pairing and perfect
+(ground-truth-assisted) association, each through the same triangulation and filters.
+Reconstruction: stereo only against bone lengths, one-view hands, gap filling and smoothing,
+on the same tracks. Used by scripts/compare_association.py and scripts/compare_reconstruction.py.
 """
 
 from __future__ import annotations
@@ -18,8 +19,10 @@ from hands3d.association import AssociationParams, associate
 from hands3d.baselines import associate_detection_order, associate_oracle
 from hands3d.calibration import load_cameras
 from hands3d.camera import Camera
-from hands3d.evaluation import evaluate
-from hands3d.reconstruction import FilterParams, TriangulationParams, reconstruct
+from hands3d.evaluation import (METHODS as RECONSTRUCTION_METHODS, detected_hand_frames, evaluate,
+                                ideal_smoothing_error, recall_detected, stack_hands, track_metrics)
+from hands3d.reconstruction import (BoneParams, FilterParams, InterpolationParams, MonoParams, SmoothingParams,
+                                    TriangulationParams, reconstruct, reconstruct_session)
 from hands3d.sheet import load_sessions
 from hands3d.tables import read_table
 
@@ -87,3 +90,69 @@ def compare_associations(landmarks: Mapping[str, pd.DataFrame], cameras: Sequenc
         hands3d, _ = reconstruct(landmarks, tracks[method], cameras, triangulation, filtering)
         rows[method] = evaluate(hands3d, ground_truth, cameras, match_threshold)
     return pd.DataFrame.from_dict(rows, orient="index")[COLUMNS]
+
+
+#: steps of :func:`compare_reconstructions`: name -> the reconstruction steps switched on
+COMPARISON_STEPS = {
+    "stereo_only": (),
+    "bones": ("bones",),
+    "bones+mono": ("bones", "mono"),
+    "bones+mono+interpolation": ("bones", "mono", "interpolation"),
+    "full": ("bones", "mono", "interpolation", "smoothing"),
+}
+#: metrics of :func:`compare_reconstructions`, in column order
+COMPARISON_COLUMNS = [
+    "hands_stereo", "hands_mono", "hands_interpolated", "recall", "recall_any_view", "recall_detected",
+    "ghost_rate", "mpjpe_mm", "mpjpe_stereo_mm", "mpjpe_stereo_ideal_smoothing_mm", "mpjpe_mono_mm",
+    "median_hand_error_mono_mm", "mpjpe_interpolated_mm", "jitter_mm_per_frame2", "bone_length_cv_max",
+]
+
+
+def compare_reconstructions(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, cameras: Sequence[Camera],
+                            ground_truth: pd.DataFrame, settings: Mapping[str, Any], match_threshold: float = 100.0,
+                            steps: Sequence[str] = ("stereo_only", "full")) -> pd.DataFrame:
+    """Ground-truth and track metrics of one session's reconstruction with the steps of issue 5 off and on.
+
+    settings: the config sections triangulation, filtering, bones, mono, interpolation, smoothing.
+    `steps` names rows of COMPARISON_STEPS; "full" also gives "full_unsmoothed" (its values before
+    smoothing). All runs use the same tracks. Returns one row per run (index), COMPARISON_COLUMNS.
+    """
+    parsers = {"bones": BoneParams, "mono": MonoParams, "interpolation": InterpolationParams,
+               "smoothing": SmoothingParams}
+    detected = detected_hand_frames(landmarks, cameras, ground_truth,
+                                    stack_hands(ground_truth, ["frame", "person", "side"]).keys)
+    rows: dict[str, dict[str, Any]] = {}
+    for step in steps:
+        on = COMPARISON_STEPS[step]
+        kwargs = {name: parsers[name].from_dict(settings.get(name)) for name in on}
+        result = reconstruct_session(landmarks, tracks, cameras, TriangulationParams.from_dict(settings["triangulation"]),
+                                     FilterParams.from_dict(settings["filtering"]), **kwargs)
+        tables = {step: result.hands3d}
+        if "smoothing" in on:
+            tables[f"{step}_unsmoothed"] = result.raw
+        for name, table in tables.items():
+            row = evaluate(table, ground_truth, cameras, match_threshold)
+            row.update(recall_detected(table, ground_truth, match_threshold, detected))
+            row["mpjpe_stereo_ideal_smoothing_mm"] = ideal_smoothing_error(table, ground_truth, match_threshold)
+            row.update(track_metrics(table))
+            counts = table.drop_duplicates(["frame", "hand_id"])["method"].value_counts()
+            row.update({f"hands_{m}": int(counts.get(m, 0)) for m in RECONSTRUCTION_METHODS})
+            rows[name] = row
+    return pd.DataFrame.from_dict(rows, orient="index")[COMPARISON_COLUMNS]
+
+
+#: issue 5's targets: (description, test on the comparison table of one session)
+TARGETS = (
+    ("recall over hand-frames visible in >= 1 view >= 0.80",
+     lambda t: t.loc["full", "recall_any_view"] >= 0.80),
+    ("median hand error of mono rows <= 30 mm",
+     lambda t: t.loc["full", "median_hand_error_mono_mm"] <= 30.0),
+    ("stereo MPJPE no worse than stereo-only",
+     lambda t: t.loc["full", "mpjpe_stereo_mm"] <= t.loc["stereo_only", "mpjpe_mm"]),
+    ("ghost rate <= 2 %", lambda t: t.loc["full", "ghost_rate"] <= 0.02),
+    ("smoothing lowers stereo MPJPE by >= 10 %",
+     lambda t: t.loc["full", "mpjpe_stereo_mm"] <= 0.9 * t.loc["full_unsmoothed", "mpjpe_stereo_mm"]),
+    ("smoothing lowers jitter by >= 50 %",
+     lambda t: t.loc["full", "jitter_mm_per_frame2"] <= 0.5 * t.loc["full_unsmoothed", "jitter_mm_per_frame2"]),
+    ("bone-length CV per track <= 5 %", lambda t: t.loc["full", "bone_length_cv_max"] <= 0.05),
+)

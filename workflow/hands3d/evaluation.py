@@ -264,58 +264,8 @@ def _group_bounds(sorted_values: np.ndarray) -> dict[int, tuple[int, int]]:
     return {int(sorted_values[s]): (int(s), int(e)) for s, e in zip(starts, ends)}
 
 
-#: steps of :func:`compare_reconstructions`: name -> the reconstruction steps switched on
-COMPARISON_STEPS = {
-    "stereo_only": (),
-    "bones": ("bones",),
-    "bones+mono": ("bones", "mono"),
-    "bones+mono+interpolation": ("bones", "mono", "interpolation"),
-    "full": ("bones", "mono", "interpolation", "smoothing"),
-}
-#: metrics of :func:`compare_reconstructions`, in column order
-COMPARISON_COLUMNS = [
-    "hands_stereo", "hands_mono", "hands_interpolated", "recall", "recall_any_view", "recall_detected",
-    "ghost_rate", "mpjpe_mm", "mpjpe_stereo_mm", "mpjpe_stereo_ideal_smoothing_mm", "mpjpe_mono_mm",
-    "median_hand_error_mono_mm", "mpjpe_interpolated_mm", "jitter_mm_per_frame2", "bone_length_cv_max",
-]
 #: window (frames) of the ideal smoother of :func:`ideal_smoothing_error`
 IDEAL_SMOOTHING_FRAMES = 9
-
-
-def compare_reconstructions(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, cameras: Sequence[Camera],
-                            ground_truth: pd.DataFrame, settings: Mapping[str, Any], match_threshold: float = 100.0,
-                            steps: Sequence[str] = ("stereo_only", "full")) -> pd.DataFrame:
-    """Ground-truth and track metrics of one session's reconstruction with the steps of issue 5 off and on.
-
-    settings: the config sections triangulation, filtering, bones, mono, interpolation, smoothing.
-    `steps` names rows of COMPARISON_STEPS; "full" also gives "full_unsmoothed" (its values before
-    smoothing). All runs use the same tracks. Returns one row per run (index), COMPARISON_COLUMNS.
-    """
-    from hands3d.reconstruction import (BoneParams, FilterParams, InterpolationParams, MonoParams,
-                                        SmoothingParams, TriangulationParams, reconstruct_session)
-
-    parsers = {"bones": BoneParams, "mono": MonoParams, "interpolation": InterpolationParams,
-               "smoothing": SmoothingParams}
-    detected = detected_hand_frames(landmarks, cameras, ground_truth,
-                                    stack_hands(ground_truth, ["frame", "person", "side"]).keys)
-    rows: dict[str, dict[str, Any]] = {}
-    for step in steps:
-        on = COMPARISON_STEPS[step]
-        kwargs = {name: parsers[name].from_dict(settings.get(name)) for name in on}
-        result = reconstruct_session(landmarks, tracks, cameras, TriangulationParams.from_dict(settings["triangulation"]),
-                                     FilterParams.from_dict(settings["filtering"]), **kwargs)
-        tables = {step: result.hands3d}
-        if "smoothing" in on:
-            tables[f"{step}_unsmoothed"] = result.raw
-        for name, table in tables.items():
-            row = evaluate(table, ground_truth, cameras, match_threshold)
-            row.update(_recall_detected(table, ground_truth, match_threshold, detected))
-            row["mpjpe_stereo_ideal_smoothing_mm"] = ideal_smoothing_error(table, ground_truth, match_threshold)
-            row.update(track_metrics(table))
-            counts = table.drop_duplicates(["frame", "hand_id"])["method"].value_counts()
-            row.update({f"hands_{m}": int(counts.get(m, 0)) for m in METHODS})
-            rows[name] = row
-    return pd.DataFrame.from_dict(rows, orient="index")[COMPARISON_COLUMNS]
 
 
 def ideal_smoothing_error(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, match_threshold: float = 100.0,
@@ -345,27 +295,10 @@ def ideal_smoothing_error(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, mat
     return float(np.nanmean(np.linalg.norm(smoothed, axis=-1)))
 
 
-def _recall_detected(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, match_threshold: float,
+def recall_detected(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, match_threshold: float,
                      detected: np.ndarray) -> dict[str, Any]:
     truth = stack_hands(ground_truth, ["frame", "person", "side"])
     matches = match_hands(stack_hands(hands3d, ["frame", "hand_id"]), truth, match_threshold)
     n = int(detected.sum())
     hit = int(detected[matches["gt"].to_numpy()].sum()) if len(matches) else 0
     return {"ground_truth_hand_frames_detected": n, "recall_detected": hit / n if n else float("nan")}
-
-
-#: issue 5's targets: (description, test on the comparison table of one session)
-TARGETS = (
-    ("recall over hand-frames visible in >= 1 view >= 0.80",
-     lambda t: t.loc["full", "recall_any_view"] >= 0.80),
-    ("median hand error of mono rows <= 30 mm",
-     lambda t: t.loc["full", "median_hand_error_mono_mm"] <= 30.0),
-    ("stereo MPJPE no worse than stereo-only",
-     lambda t: t.loc["full", "mpjpe_stereo_mm"] <= t.loc["stereo_only", "mpjpe_mm"]),
-    ("ghost rate <= 2 %", lambda t: t.loc["full", "ghost_rate"] <= 0.02),
-    ("smoothing lowers stereo MPJPE by >= 10 %",
-     lambda t: t.loc["full", "mpjpe_stereo_mm"] <= 0.9 * t.loc["full_unsmoothed", "mpjpe_stereo_mm"]),
-    ("smoothing lowers jitter by >= 50 %",
-     lambda t: t.loc["full", "jitter_mm_per_frame2"] <= 0.5 * t.loc["full_unsmoothed", "jitter_mm_per_frame2"]),
-    ("bone-length CV per track <= 5 %", lambda t: t.loc["full", "bone_length_cv_max"] <= 0.05),
-)
