@@ -78,3 +78,14 @@ def test_calibration_of_another_camera_is_rejected(session):
     with pytest.raises(CalibrationError, match="calibration of camera 'FC2', but the sessions sheet names it "
                                                "for camera 'FC1'"):
         check_session("s1", videos, swapped, InputParams())
+
+
+def test_different_frame_rates_warn_or_fail(session, caplog):
+    videos, calibrations = session
+    write_video(videos["FC2"], n_frames=8, size=(1280, 720), fps=30.0)
+    with caplog.at_level(logging.WARNING):
+        facts = check_session("s1", videos, calibrations, InputParams())
+    assert "different frame rates FC1 25.000 fps" in caplog.text and "FC2 30.000 fps" in caplog.text
+    assert facts["frames"] == 8
+    with pytest.raises(ValueError, match="different frame rates"):
+        check_session("s1", videos, calibrations, InputParams(on_mismatch="fail"))

@@ -10,8 +10,8 @@ from hands3d.landmarks import LandmarkParams, correct_handedness
 from hands3d.video import VideoError, iter_frames, probe_video
 
 
-def write_video(path, n_frames: int = 5, size=(64, 48)) -> None:
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 25.0, size)
+def write_video(path, n_frames: int = 5, size=(64, 48), fps: float = 25.0) -> None:
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)
     for i in range(n_frames):
         writer.write(np.full((size[1], size[0], 3), 20 * i, np.uint8))
     writer.release()
