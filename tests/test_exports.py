@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from conftest import hand_points
-from hands3d.exports import (BONES, LANDMARK_NAMES, export_fps, read_trc, stack_hands3d, trc_name, wide_table,
+from hands3d.exports import (LANDMARK_NAMES, export_fps, read_trc, stack_hands3d, trc_name, wide_table,
                              write_trc_files, write_wide_csv)
 from hands3d.tables import conform
 
@@ -170,7 +170,13 @@ def test_frame_rate_from_video_facts(caplog):
         wide_table(pd.DataFrame(), 0.0)
 
 
-def test_skeleton_is_the_one_reconstruction_uses():
-    reconstruction = pytest.importorskip("hands3d.reconstruction")
-    np.testing.assert_array_equal(BONES, reconstruction.BONES)
-    assert len(LANDMARK_NAMES) == 21 and LANDMARK_NAMES[0] == "WRIST" and LANDMARK_NAMES[8] == "INDEX_FINGER_TIP"
+def test_skeleton_names_and_bones_follow_mediapipe():
+    import mediapipe as mp
+
+    from hands3d.skeleton import BONES
+
+    assert LANDMARK_NAMES == tuple(p.name for p in mp.solutions.hands.HandLandmark)
+    # MediaPipe's drawing edges, with the palm's knuckle-to-knuckle edges replaced by wrist-to-knuckle bones
+    palm_edges, wrist_bones = {(5, 9), (9, 13), (13, 17)}, {(0, 9), (0, 13)}
+    assert {tuple(b) for b in BONES} == set(mp.solutions.hands.HAND_CONNECTIONS) - palm_edges | wrist_bones
+    assert len(BONES) == 20 and sorted(BONES[:, 1]) == list(range(1, 21))  # a tree: one parent per landmark

@@ -65,13 +65,13 @@ from hands3d.handedness import chirality, side_from_evidence
 from hands3d.projection import project, undistort_normalized
 from hands3d.tracking import Track, assign, merge_overlapping, nanmedian_last, stitch_tracks
 from hands3d.triangulation import triangulate
+from hands3d.skeleton import N_LANDMARKS
 
 log = logging.getLogger(__name__)
 
 __all__ = ["AssociationParams", "associate", "ViewDetections", "load_views", "empty_tracks", "nanmedian_last",
            "TRACK_COLUMNS"]
 
-N_LANDMARKS = 21
 PALM_MCPS = (5, 9, 13, 17)
 TRACK_COLUMNS = {"frame": "int32", "camera": "object", "detection": "int8", "hand_id": "int32",
                  "person": "int8", "side": "object"}

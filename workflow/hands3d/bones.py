@@ -15,14 +15,10 @@ from typing import Any, Mapping
 import numpy as np
 
 from hands3d.settings import from_section
+from hands3d.skeleton import BONES, N_LANDMARKS
 
 log = logging.getLogger(__name__)
 
-N_LANDMARKS = 21
-#: (parent, child) landmark pairs of the MediaPipe hand skeleton (common.md); four per finger,
-#: thumb, index, middle, ring, pinky.
-BONES = np.array([(0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (0, 9), (9, 10), (10, 11),
-                  (11, 12), (0, 13), (13, 14), (14, 15), (15, 16), (0, 17), (17, 18), (18, 19), (19, 20)])
 N_BONES = len(BONES)
 #: distances across the palm (thumb CMC, index, middle, ring and pinky MCP): with the wrist-to-MCP
 #: bones they make the palm a rigid body, whose known shape fixes its depth in a single view

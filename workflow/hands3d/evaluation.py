@@ -22,8 +22,8 @@ from scipy.optimize import linear_sum_assignment
 from hands3d.bones import length_variation
 from hands3d.camera import Camera
 from hands3d.projection import project
+from hands3d.skeleton import N_LANDMARKS
 
-N_LANDMARKS = 21
 #: hands3d `method` values, each with its own MPJPE
 METHODS = ("stereo", "mono", "interpolated")
 #: tracks with fewer hand-frames are left out of the bone-length variation summary

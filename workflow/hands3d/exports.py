@@ -18,20 +18,10 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
-from hands3d.bones import BONES  # noqa: F401  (re-exported for figures and videos)
+from hands3d.skeleton import LANDMARK_NAMES, N_LANDMARKS
 
 log = logging.getLogger(__name__)
 
-N_LANDMARKS = 21
-#: MediaPipe's hand landmark names (mp.solutions.hands.HandLandmark), landmark order 0-20.
-LANDMARK_NAMES = (
-    "WRIST",
-    "THUMB_CMC", "THUMB_MCP", "THUMB_IP", "THUMB_TIP",
-    "INDEX_FINGER_MCP", "INDEX_FINGER_PIP", "INDEX_FINGER_DIP", "INDEX_FINGER_TIP",
-    "MIDDLE_FINGER_MCP", "MIDDLE_FINGER_PIP", "MIDDLE_FINGER_DIP", "MIDDLE_FINGER_TIP",
-    "RING_FINGER_MCP", "RING_FINGER_PIP", "RING_FINGER_DIP", "RING_FINGER_TIP",
-    "PINKY_MCP", "PINKY_PIP", "PINKY_DIP", "PINKY_TIP",
-)
 TRC_UNITS = {"mm": 1.0, "m": 1e-3}
 
 

@@ -15,10 +15,10 @@ import pandas as pd
 from hands3d.tables import SCHEMAS, conform, empty_table
 from hands3d.settings import from_section
 from hands3d.video import iter_frames, probe_video
+from hands3d.skeleton import N_LANDMARKS
 
 log = logging.getLogger(__name__)
 
-N_LANDMARKS = 21
 
 
 @dataclass(frozen=True)

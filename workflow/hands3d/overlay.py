@@ -24,15 +24,15 @@ import numpy as np
 import pandas as pd
 
 from hands3d.camera import Camera
-from hands3d.exports import BONES, stack_hands3d
+from hands3d.exports import stack_hands3d
 from hands3d.faces import FaceBlurrer, FaceParams
 from hands3d.projection import project
 from hands3d.video import iter_frames, probe_video
 from hands3d.settings import from_section
+from hands3d.skeleton import BONES, N_LANDMARKS
 
 log = logging.getLogger(__name__)
 
-N_LANDMARKS = 21
 #: BGR colours
 DETECTION_BGR = (0, 255, 0)  # MediaPipe 2D detections
 REPROJECTION_BGR = (0, 0, 255)  # reprojected 3D landmarks

@@ -16,7 +16,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from hands3d.exports import BONES, stack_hands3d  # noqa: E402
+from hands3d.exports import stack_hands3d  # noqa: E402
+from hands3d.skeleton import BONES  # noqa: E402
 
 STAGE_STYLE = {"unfiltered": dict(color="tab:gray", alpha=0.8), "filtered": dict(color="tab:red", alpha=0.9)}
 #: colours of the hands3d `method` values; "2D only": tracked in 2D, not reconstructed

@@ -44,10 +44,10 @@ from hands3d.settings import from_section
 from hands3d.smoothing import SmoothingParams, information, ray_information, runs, smooth_tracks
 from hands3d.tables import conform, empty_table
 from hands3d.triangulation import triangulate
+from hands3d.skeleton import N_LANDMARKS
 
 log = logging.getLogger(__name__)
 
-N_LANDMARKS = 21
 __all__ = ["BONES", "BoneParams", "FilterParams", "HandObservations", "InterpolationParams", "MonoParams",
            "Reconstruction", "SmoothingParams", "TriangulationParams", "gather_observations", "plausible_hands",
            "reconstruct", "reconstruct_session"]
