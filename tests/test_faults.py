@@ -52,7 +52,8 @@ def test_killed_landmark_and_triangulation_jobs_rerun_to_identical_results(tmp_p
     kill_when(workdir, f"logs/extract_landmarks/{SESSION}/FC1.log", 1.0)
     for camera in CAMERAS:
         readable_or_absent(workdir / f"results/{SESSION}/landmarks/{camera}.parquet", "landmarks")
-    assert not list(workdir.rglob("*.tmp")) or all(".snakemake" in str(p) for p in workdir.rglob("*.tmp"))
+    leftovers = [p for p in workdir.rglob(".*.partial*") if ".snakemake" not in p.parts]  # hands3d.atomic's
+    assert not leftovers
     snakemake(workdir, "--unlock")  # a killed Snakemake leaves its lock, as after a power loss
     snakemake(workdir, "--rerun-incomplete")
     assert_same_results(workdir, tiny_reference)

@@ -68,3 +68,18 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def test_atomic_output_keeps_the_suffix_and_cleans_up(tmp_path):
+    from hands3d.atomic import atomic_output
+
+    target = tmp_path / "sub" / "video.mp4"
+    with atomic_output(target) as tmp:
+        assert tmp.parent == target.parent and tmp.name.startswith(".video.") and tmp.suffix == ".mp4"
+        tmp.write_text("complete")
+    assert target.read_text() == "complete" and [p.name for p in target.parent.iterdir()] == ["video.mp4"]
+    with pytest.raises(RuntimeError):
+        with atomic_output(target) as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("killed")
+    assert target.read_text() == "complete" and [p.name for p in target.parent.iterdir()] == ["video.mp4"]

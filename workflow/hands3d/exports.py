@@ -10,7 +10,6 @@ track each, every video frame from the track's first to its last, NaN where the 
 from __future__ import annotations
 
 import logging
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -18,6 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
+from hands3d.atomic import atomic_output
 from hands3d.skeleton import LANDMARK_NAMES, N_LANDMARKS
 
 log = logging.getLogger(__name__)
@@ -221,15 +221,7 @@ def export_fps(video_facts: Mapping[str, Mapping[str, Any]]) -> float:
 
 
 def _write_text(path: str | Path, text: str) -> None:
-    """Write atomically: a temporary file in the same folder (created with the umask's permissions,
-    unlike mkstemp's 0600, so the export is as readable as any file the user writes), then rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
+    """Write a text file atomically (hands3d.atomic)."""
+    with atomic_output(path) as tmp:
         with open(tmp, "w", newline="") as fh:
             fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise

@@ -13,7 +13,6 @@ stamped into the image with numpy and the skeleton drawn with one polyline call 
 from __future__ import annotations
 
 import logging
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +22,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from hands3d.atomic import atomic_output
 from hands3d.camera import Camera
 from hands3d.exports import stack_hands3d
 from hands3d.faces import FaceBlurrer, FaceParams
@@ -227,35 +227,31 @@ def render_overlay(video: str | Path, output: str | Path, camera: Camera, landma
     reprojected = reprojected_3d(hands3d, camera)
     fps = info.fps if info.fps > 0 else 25.0
     output = Path(output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    tmp = output.with_name(f".{output.stem}.partial{output.suffix}")  # OpenCV picks the container by suffix
-    writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (info.width, info.height))
-    if not writer.isOpened():
-        raise OSError(f"camera {camera.name}: cannot open a video writer for {tmp}")
     blurrer = FaceBlurrer(params.faces) if params.blur_faces else None
     header = " ".join(part for part in (session, camera.name) if part)
     start = time.perf_counter()
     n_frames = 0
     try:
-        for frame, bgr in iter_frames(video, max_frames):
-            if bgr.shape[1] != info.width or bgr.shape[0] != info.height:
-                raise ValueError(f"video {video}: frame {frame} is {bgr.shape[1]}x{bgr.shape[0]}, "
-                                 f"the first was {info.width}x{info.height}")
-            if blurrer is not None:
-                blurrer(bgr)
-            draw_frame(bgr, frame, detected, reprojected, params, header)
-            writer.write(bgr)
-            n_frames = frame + 1
-            if n_frames % params.progress_every == 0:
-                elapsed = time.perf_counter() - start
-                log.info("%s: %d/%d frames, %.1f frames/s", output, n_frames, info.frame_count,
-                         n_frames / max(elapsed, 1e-9))
-        writer.release()
-        os.replace(tmp, output)
-    except BaseException:
-        writer.release()
-        tmp.unlink(missing_ok=True)
-        raise
+        with atomic_output(output) as tmp:  # the temporary keeps the .mp4 suffix: OpenCV picks the container by it
+            writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), fps, (info.width, info.height))
+            if not writer.isOpened():
+                raise OSError(f"camera {camera.name}: cannot open a video writer for {tmp}")
+            try:
+                for frame, bgr in iter_frames(video, max_frames):
+                    if bgr.shape[1] != info.width or bgr.shape[0] != info.height:
+                        raise ValueError(f"video {video}: frame {frame} is {bgr.shape[1]}x{bgr.shape[0]}, "
+                                         f"the first was {info.width}x{info.height}")
+                    if blurrer is not None:
+                        blurrer(bgr)
+                    draw_frame(bgr, frame, detected, reprojected, params, header)
+                    writer.write(bgr)
+                    n_frames = frame + 1
+                    if n_frames % params.progress_every == 0:
+                        elapsed = time.perf_counter() - start
+                        log.info("%s: %d/%d frames, %.1f frames/s", output, n_frames, info.frame_count,
+                                 n_frames / max(elapsed, 1e-9))
+            finally:
+                writer.release()
     finally:
         if blurrer is not None:
             blurrer.close()

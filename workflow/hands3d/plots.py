@@ -16,6 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from hands3d.atomic import atomic_output  # noqa: E402
 from hands3d.exports import stack_hands3d  # noqa: E402
 from hands3d.skeleton import BONES  # noqa: E402
 
@@ -73,14 +74,11 @@ def plot_reprojection_error(errors: pd.DataFrame, cameras: Sequence[str], path: 
 
 
 def _save(fig: plt.Figure, path: str | Path) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
     try:
-        fig.savefig(tmp, dpi=100)
+        with atomic_output(path) as tmp:
+            fig.savefig(tmp, dpi=100)
     finally:
         plt.close(fig)
-    tmp.replace(path)
 
 
 def _nothing(path: str | Path, message: str, title: str) -> None:

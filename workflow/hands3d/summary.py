@@ -9,6 +9,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from hands3d.atomic import atomic_output
+
 from hands3d.evaluation import track_metrics
 
 #: column order of summary.tsv (ground-truth columns are empty where a session has none)
@@ -76,8 +78,5 @@ def summary_table(paths: Sequence[str | Path]) -> pd.DataFrame:
 
 
 def write_summary_table(table: pd.DataFrame, path: str | Path) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    table.to_csv(tmp, sep="\t", index=False, float_format="%.4g", na_rep="")
-    tmp.replace(path)
+    with atomic_output(path) as tmp:
+        table.to_csv(tmp, sep="\t", index=False, float_format="%.4g", na_rep="")

@@ -7,8 +7,6 @@ match its schema is a bug, so writers check it before anything reaches the disk.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -16,6 +14,8 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from hands3d.atomic import atomic_output
 
 SCHEMA_VERSION = "1"
 
@@ -121,16 +121,6 @@ def check_schema(df: pd.DataFrame, kind: str, source: str | Path = "table") -> N
             raise SchemaError(f"{source}: column {column} should be {dtype}, has dtype {found}")
 
 
-def _temporary_beside(path: Path) -> str:
-    """A new temporary file in `path`'s folder, with the permissions an ordinary new file would get."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.fchmod(fd, 0o666 & ~umask)
-    os.close(fd)
-    return tmp
-
-
 def write_table(df: pd.DataFrame, path: str | Path, kind: str, metadata: Mapping[str, Any] | None = None) -> None:
     """Write a documented table to Parquet atomically (temporary file in the same folder, then rename).
 
@@ -148,14 +138,8 @@ def write_table(df: pd.DataFrame, path: str | Path, kind: str, metadata: Mapping
     for key, value in (metadata or {}).items():
         meta[f"hands3d.{key}".encode()] = json.dumps(value, default=_json_default).encode()
     table = table.replace_schema_metadata(meta)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temporary_beside(path)
-    try:
+    with atomic_output(path) as tmp:
         pq.write_table(table, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def read_table(path: str | Path, kind: str) -> pd.DataFrame:
@@ -189,16 +173,9 @@ def read_metadata(path: str | Path) -> dict[str, Any]:
 
 def write_json(obj: Any, path: str | Path) -> None:
     """Write JSON atomically (sorted keys, NaN written as null)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     text = json.dumps(_nan_to_none(obj), indent=2, sort_keys=True, default=_json_default)
-    tmp = _temporary_beside(path)
-    try:
-        Path(tmp).write_text(text + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_output(path) as tmp:
+        tmp.write_text(text + "\n")
 
 
 def _nan_to_none(obj: Any) -> Any:

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import logging
-import os
 import time
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Iterator, Sequence
 
@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from hands3d.atomic import atomic_output
 from hands3d.calibration import write_opencv_yaml
 from hands3d.camera import Camera
 from hands3d.synthetic.hand_model import forward_kinematics, hand_solids
@@ -109,11 +110,6 @@ class SessionRenderer:
             yield raster.finish(canvas, noise_field[oy:oy + h, ox:ox + w])
 
 
-def _partial(path: Path) -> Path:
-    """Temporary sibling of ``path`` that keeps its extension (OpenCV picks formats by it)."""
-    return path.with_name(f".{path.stem}.partial{path.suffix}")
-
-
 def synthesize_session(out_dir: str | Path, *, n_frames: int, seed: int, cameras: Sequence[str] = ("FC1", "FC2"),
                        fps: float = 25.0) -> None:
     """Render a synthetic two-person session into ``out_dir``.
@@ -127,12 +123,10 @@ def synthesize_session(out_dir: str | Path, *, n_frames: int, seed: int, cameras
     out_dir.mkdir(parents=True, exist_ok=True)
     cameras = tuple(str(c) for c in cameras)
     renderer = SessionRenderer(n_frames, seed, cameras, fps)
-    finals: list[tuple[Path, Path]] = []
-    try:
+    # every output under a temporary name, all renamed when the last is written, all removed on failure
+    with ExitStack() as outputs:
         for index, camera in enumerate(renderer.cameras):
-            video = out_dir / f"{camera.name}.mp4"
-            tmp = _partial(video)
-            finals.append((tmp, video))
+            tmp = outputs.enter_context(atomic_output(out_dir / f"{camera.name}.mp4"))
             writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*"mp4v"), float(fps), camera.image_size)
             if not writer.isOpened():
                 raise OSError(f"camera {camera.name}: cannot open video writer for {tmp}")
@@ -149,22 +143,10 @@ def synthesize_session(out_dir: str | Path, *, n_frames: int, seed: int, cameras
             elapsed = time.perf_counter() - start
             log.info("camera %s: rendered %d frames in %.1f s (%.1f frames/s)", camera.name, n_frames, elapsed,
                      n_frames / max(elapsed, 1e-9))
-            calib = out_dir / f"{camera.name}.yaml"
-            tmp = _partial(calib)
-            finals.append((tmp, calib))
-            write_opencv_yaml(tmp, camera)
+            write_opencv_yaml(outputs.enter_context(atomic_output(out_dir / f"{camera.name}.yaml")), camera)
         gt = ground_truth_table(renderer.motion, renderer.rig)
-        path = out_dir / "ground_truth.parquet"
-        tmp = _partial(path)
-        finals.append((tmp, path))
-        write_table(gt, tmp, "ground_truth", metadata={
-            "world_frame": f"camera {cameras[0]} (mm)", "cameras": list(cameras), "seed": int(seed),
-            "n_frames": int(n_frames), "fps": float(fps), "generator": f"hands3d.synthetic v{GENERATOR_VERSION}",
-        })
-        for tmp, final in finals:
-            os.replace(tmp, final)
-    except BaseException:
-        for tmp, _ in finals:
-            tmp.unlink(missing_ok=True)
-        raise
+        write_table(gt, outputs.enter_context(atomic_output(out_dir / "ground_truth.parquet")), "ground_truth",
+                    metadata={"world_frame": f"camera {cameras[0]} (mm)", "cameras": list(cameras),
+                              "seed": int(seed), "n_frames": int(n_frames), "fps": float(fps),
+                              "generator": f"hands3d.synthetic v{GENERATOR_VERSION}"})
     log.info("session %s: %d frames, cameras %s, seed %d", out_dir, n_frames, ", ".join(cameras), seed)
