@@ -22,11 +22,15 @@ inputs:
   fps_tolerance: 0.01    # relative
 
 # MediaPipe Hands, video mode, on every frame.
+# The confidences are below MediaPipe's 0.5 on purpose: a detection only reaches hands3d.parquet if
+# the other view confirms it (or, in one view, its track's stereo frames do), so the association,
+# not the detector, rejects false hands. On 8 rendered sessions 0.2 instead of 0.5 raised the recall
+# of stereo hands by 0-20 points (median 8) with no more ghosts (README, "Measured").
 landmarks:
   max_num_hands: 4
   model_complexity: 1
-  min_detection_confidence: 0.5
-  min_tracking_confidence: 0.5
+  min_detection_confidence: 0.2
+  min_tracking_confidence: 0.2
   mirrored: false        # true only for selfie-mirrored footage
   progress_every: 50     # frames between progress lines in the log
 
@@ -109,8 +113,8 @@ mono:
   max_prior_sigmas: 1.5          # drop a fit whose hand ends this many prior sigmas from its prediction
                                  # (a detection of another hand, an unpredictable motion); null: keep all
   shape_sigma_mm: 25.0           # MediaPipe world-landmark bone directions; null: not used
-  from_failed_stereo: false      # true: also hand-frames seen by two views whose stereo result failed the
-                                 # filters (from the view that fits the track best): +1-3 % recall
+  from_failed_stereo: true       # also hand-frames seen by two views whose stereo result failed the filters
+                                 # (from the view that fits the track best): +0-3 % recall, no more ghosts
 
 # Short gaps of a track between two reconstructed frames are filled by linear interpolation
 # (method "interpolated", n_views 0, no reprojection error). No other hand-frame is made up.

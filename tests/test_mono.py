@@ -153,18 +153,19 @@ def test_shipped_config_and_schema_defaults_are_the_library_defaults(section):
     assert asdict(cls.from_dict(filled[section])) == asdict(cls())
 
 
-def test_a_failed_stereo_hand_comes_back_from_its_good_view_only_when_asked(rig):
+def test_a_failed_stereo_hand_comes_back_from_its_good_view_by_default_and_not_when_switched_off(rig):
     hands = {f: [moving_hand(f)] for f in range(30)}
     wrong = {f: [moving_hand(f) + ([0.0, 90.0, 0.0] if f in (14, 15) else 0.0)] for f in range(30)}
     landmarks = {"FC1": landmarks_from_hands(hands, rig[0]), "FC2": landmarks_from_hands(wrong, rig[1])}
     tracks = pd.DataFrame([dict(frame=f, camera=c, detection=0, hand_id=0, person=0, side="Right")
                            for f in range(30) for c in ("FC1", "FC2")])
     settings = dict(bones=BoneParams())
-    strict = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(), mono=MonoParams(),
-                                 **settings)
+    strict = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(),
+                                 mono=MonoParams(from_failed_stereo=False), **settings)
     assert not strict.hands3d["frame"].isin([14, 15]).any()  # two views that disagree: neither is trusted
+    assert MonoParams().from_failed_stereo  # the default
     fallback = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(),
-                                   mono=MonoParams(from_failed_stereo=True), **settings)
+                                   mono=MonoParams(), **settings)
     rows = fallback.hands3d[fallback.hands3d["frame"].isin([14, 15])]
     assert set(rows["method"]) == {"mono"}
     filtered = fallback.errors[(fallback.errors["stage"] == "filtered") & fallback.errors["frame"].isin([14, 15])]

@@ -27,8 +27,9 @@ class LandmarkParams:
 
     max_num_hands: int = 4
     model_complexity: int = 1
-    min_detection_confidence: float = 0.5
-    min_tracking_confidence: float = 0.5
+    # below MediaPipe's 0.5: the cross-view and track checks downstream reject false detections
+    min_detection_confidence: float = 0.2
+    min_tracking_confidence: float = 0.2
     mirrored: bool = False  # True only for selfie-mirrored footage; MediaPipe's labels assume mirroring
     progress_every: int = 50  # frames between progress lines in the log
 

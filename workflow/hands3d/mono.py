@@ -76,7 +76,7 @@ class MonoParams:
     max_prior_sigmas: float | None = 1.5  # drop a fit whose hand moved further from its prediction (in prior
     # sigmas); None: keep every fit
     shape_sigma_mm: float | None = 25.0  # MediaPipe world-landmark bone directions; None: not used
-    from_failed_stereo: bool = False  # also hand-frames seen by two views whose stereo result failed the filters
+    from_failed_stereo: bool = True  # also hand-frames seen by two views whose stereo result failed the filters
 
     def __post_init__(self) -> None:
         if self.max_frames_from_stereo < 1:

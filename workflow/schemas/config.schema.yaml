@@ -40,8 +40,8 @@ properties:
     properties:
       max_num_hands: {type: integer, minimum: 1, maximum: 16, default: 4}
       model_complexity: {type: integer, enum: [0, 1], default: 1}
-      min_detection_confidence: {type: number, minimum: 0, maximum: 1, default: 0.5}
-      min_tracking_confidence: {type: number, minimum: 0, maximum: 1, default: 0.5}
+      min_detection_confidence: {type: number, minimum: 0, maximum: 1, default: 0.2}
+      min_tracking_confidence: {type: number, minimum: 0, maximum: 1, default: 0.2}
       mirrored: {type: boolean, default: false}
       progress_every: {type: integer, minimum: 1, default: 50}
     additionalProperties: false
@@ -123,7 +123,7 @@ properties:
       prior_sigma_growth_mm: {type: number, minimum: 0, default: 8.0}
       max_prior_sigmas: {type: [number, "null"], exclusiveMinimum: 0, default: 1.5}
       shape_sigma_mm: {type: [number, "null"], exclusiveMinimum: 0, default: 25.0}
-      from_failed_stereo: {type: boolean, default: false}
+      from_failed_stereo: {type: boolean, default: true}
     additionalProperties: false
   interpolation:
     type: object
