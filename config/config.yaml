@@ -125,6 +125,8 @@ interpolation:
                                  # is not filled in); null: no check
   max_detection_distance_px: 40.0  # a gap whose filled hand lands further (median px) from the track's own
                                  # detections in it (seen, not reconstructed) is not filled; null: no check
+  mono_endpoints: false          # true: also fill next to a one-view hand-frame (its depth error, tens of
+                                 # mm, runs through the gap); false: only between two stereo hand-frames
 
 # Zero-lag smoothing of each track's landmarks over its runs of consecutive frames (never across a
 # longer gap); results/{session}/hands3d_raw.parquet keeps the values before smoothing.

@@ -223,3 +223,22 @@ def test_gaps_are_not_filled_against_the_motion_or_the_detections(rig):
     contradicted = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(),
                                        interpolation=InterpolationParams(max_gap_frames=5))
     assert not (contradicted.hands3d["method"] == "interpolated").any()  # the whole gap, not just frame 9
+
+
+def test_a_gap_next_to_a_one_view_hand_is_filled_only_when_mono_endpoints_is_on(rig):
+    # frames 10-11 seen by no view, frames 12-13 by FC1 only (mono), stereo elsewhere
+    hands, landmarks, tracks = gappy_scene(rig, {10, 11})
+    landmarks["FC2"] = landmarks["FC2"][~landmarks["FC2"]["frame"].between(12, 13)]
+    tracks = tracks[~((tracks["camera"] == "FC2") & tracks["frame"].between(12, 13))]
+
+    def methods(interpolation):
+        result = reconstruct_session(landmarks, tracks, rig, TriangulationParams(), FilterParams(), bones=BoneParams(),
+                                     mono=MonoParams(), interpolation=interpolation)
+        return result.hands3d.drop_duplicates("frame").set_index("frame")["method"]
+
+    assert not InterpolationParams().mono_endpoints  # the default: between two stereo hand-frames only
+    strict = methods(InterpolationParams(max_gap_frames=5))
+    assert strict.loc[[9, 12, 13, 14]].tolist() == ["stereo", "mono", "mono", "stereo"]
+    assert not strict.index.isin([10, 11]).any()  # frame 9 is stereo but frame 12 is mono: no fill
+    loose = methods(InterpolationParams(max_gap_frames=5, mono_endpoints=True))
+    assert loose.loc[[10, 11]].tolist() == ["interpolated"] * 2

@@ -94,6 +94,9 @@ class InterpolationParams:
     # a filled hand must project within this median distance (px) of the track's own detections in that frame,
     # where it has any (seen but not reconstructed); None: no check
     max_detection_distance_px: float | None = 40.0
+    # fill a gap next to a one-view (mono) hand-frame too; off: only between two stereo hand-frames, whose depth
+    # was observed (a mono hand's depth error, tens of mm, would run through the whole gap)
+    mono_endpoints: bool = False
 
     def __post_init__(self) -> None:
         if self.max_gap_frames < 0:
@@ -207,6 +210,7 @@ def reconstruct_session(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFr
     smoothing = smoothing if smoothing is not None and smoothing.enabled else None
     max_gap = interpolation.max_gap_frames if interpolation is not None else 0
     max_speed_change = interpolation.max_speed_change_mm if interpolation is not None else None
+    mono_endpoints = interpolation.mono_endpoints if interpolation is not None else False
     cameras = list(cameras)
     obs = gather_observations(landmarks, tracks, cameras)
     n_hands = len(obs.keys)
@@ -279,7 +283,7 @@ def reconstruct_session(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFr
     done = np.flatnonzero(method != "")
     keys = obs.keys.iloc[done].reset_index(drop=True)
     hands = _Hands(keys, points[done], method[done], used[done], weights[done], obs.pixels[done])
-    filled = _interpolate(hands, max_gap, len(cameras), max_speed_change)
+    filled = _interpolate(hands, max_gap, len(cameras), max_speed_change, mono_endpoints)
     if interpolation is not None and interpolation.max_detection_distance_px is not None and len(filled.keys):
         filled = _consistent_with_detections(filled, obs, cameras, interpolation.max_detection_distance_px)
     hands = hands.concat(filled)
@@ -421,15 +425,21 @@ class _Hands:
                         for f in ("points", "method", "used", "weights", "pixels")))
 
 
-def _interpolate(hands: _Hands, max_gap: int, n_views: int, max_speed_change: float | None = None) -> _Hands:
+def _interpolate(hands: _Hands, max_gap: int, n_views: int, max_speed_change: float | None = None,
+                 mono_endpoints: bool = True) -> _Hands:
     """Hand-frames filling every gap of at most `max_gap` frames between two reconstructed frames of a track
-    (and, with `max_speed_change` (mm/frame), whose hand's velocity just before and after the gap differs from
-    the straight line through it by no more than that)."""
+    (both stereo unless `mono_endpoints`; and, with `max_speed_change` (mm/frame), whose hand's velocity just
+    before and after the gap differs from the straight line through it by no more than that)."""
     frame, track = hands.keys["frame"].to_numpy(), hands.keys["hand_id"].to_numpy()
     order = np.lexsort((frame, track))
     f, t = frame[order], track[order]
     step = np.diff(f)
-    gap = np.flatnonzero((t[1:] == t[:-1]) & (step > 1) & (step <= max_gap + 1)) if max_gap > 0 else np.zeros(0, int)
+    ends_ok = np.ones(step.size, dtype=bool)
+    if not mono_endpoints:
+        stereo = hands.method[order] == "stereo"
+        ends_ok = stereo[:-1] & stereo[1:]
+    gap = (np.flatnonzero((t[1:] == t[:-1]) & (step > 1) & (step <= max_gap + 1) & ends_ok) if max_gap > 0
+           else np.zeros(0, int))
     if max_speed_change is not None and gap.size:
         # the hand must enter and leave the gap moving as the straight line through it says: a hand that was
         # speeding away when it was lost (a fast gesture, a hand leaving and coming back) is not filled in

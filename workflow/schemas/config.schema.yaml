@@ -132,6 +132,7 @@ properties:
       max_gap_frames: {type: integer, minimum: 0, maximum: 1000, default: 5}
       max_speed_change_mm: {type: [number, "null"], exclusiveMinimum: 0, default: 15.0}
       max_detection_distance_px: {type: [number, "null"], exclusiveMinimum: 0, default: 40.0}
+      mono_endpoints: {type: boolean, default: false}
     additionalProperties: false
   smoothing:
     type: object
