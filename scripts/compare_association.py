@@ -29,13 +29,14 @@ REPO = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--configfile", default=str(REPO / "config" / "config.yaml"))
+    parser.add_argument("--configfile", nargs="+", default=[str(REPO / "config" / "config.yaml")],
+                        help="config file(s), merged in order as snakemake --configfile does")
     parser.add_argument("--sessions", nargs="*", help="sessions to compare (default: all with ground truth)")
     parser.add_argument("--no-filters", action="store_true",
                         help="switch off the reprojection-error and plausibility filters (completeness stays): "
                              "measures the association alone, as the thesis' pipeline had no such filters")
     args = parser.parse_args()
-    config = load_config(args.configfile)
+    config = load_config(*args.configfile)
     filtering = FilterParams.from_dict(config["filtering"])
     if args.no_filters:
         filtering = FilterParams(min_confidence=0.0, max_reprojection_error_px=None, require_complete=True,

@@ -30,11 +30,12 @@ SECTIONS = ("triangulation", "filtering", "bones", "mono", "interpolation", "smo
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--configfile", default=str(REPO / "config" / "config.yaml"))
+    parser.add_argument("--configfile", nargs="+", default=[str(REPO / "config" / "config.yaml")],
+                        help="config file(s), merged in order as snakemake --configfile does")
     parser.add_argument("--sessions", nargs="*", help="sessions to compare (default: all with ground truth)")
     parser.add_argument("--steps", action="store_true", help="also reconstruct with each step added in turn")
     args = parser.parse_args()
-    config = load_config(args.configfile)
+    config = load_config(*args.configfile)
     steps = list(COMPARISON_STEPS) if args.steps else ["stereo_only", "full"]
     tables = {}
     for loaded in sessions_with_results(config, args.sessions):

@@ -64,3 +64,26 @@ def test_unknown_setting_is_rejected():
     config["triangulation"]["los"] = "soft_l1"
     with pytest.raises(WorkflowError, match="los"):
         validate(config, SCHEMA)
+
+
+def test_evaluation_config_merges_over_the_shipped_one_and_renders_every_session_of_its_sheet(tmp_path):
+    from hands3d.comparison import load_config
+    from hands3d.sheet import load_sessions
+
+    config = load_config(REPO / "config" / "config.yaml", REPO / "config" / "evaluation.yaml")
+    assert config["sessions"] == "config/evaluation_sessions.tsv"
+    assert {"demo01", "demo02", "eval33", "eval404"} <= set(config["demo"]["sessions"])  # merged, not replaced
+    assert config["demo"]["cameras"] == shipped()["demo"]["cameras"]
+    assert config["landmarks"] == {**shipped()["landmarks"]}  # untouched sections stay
+    sheet = load_sessions(REPO / config["sessions"], workdir=REPO)
+    assert set(sheet["session"]) == set(config["demo"]["sessions"])
+    for session, rows in sheet.groupby("session"):
+        assert list(rows["camera"]) == config["demo"]["cameras"]
+        # paths relative to the working directory, where the first rule renders the demo sessions
+        assert set(rows["ground_truth"]) == {f"resources/demo/{session}/ground_truth.parquet"}
+        assert list(rows["video"]) == [f"resources/demo/{session}/{camera}.mp4" for camera in rows["camera"]]
+    later = tmp_path / "later.yaml"
+    later.write_text("triangulation: {loss: huber}\n")
+    merged = load_config(REPO / "config" / "config.yaml", later)
+    assert merged["triangulation"]["loss"] == "huber"
+    assert merged["triangulation"]["max_iterations"] == shipped()["triangulation"]["max_iterations"]

@@ -39,13 +39,27 @@ class SessionResults:
     ground_truth: pd.DataFrame
 
 
-def load_config(path: str | Path) -> dict[str, Any]:
-    """A config file, validated against the workflow's schema, with its defaults filled in."""
+def load_config(*paths: str | Path) -> dict[str, Any]:
+    """Config files merged in order (a later file's keys override, nested sections key by key, as
+    `snakemake --configfile a.yaml b.yaml` does), validated against the workflow's schema, with its
+    defaults filled in."""
     from snakemake.utils import validate
 
-    config = yaml.safe_load(Path(path).read_text())
+    if not paths:
+        raise ValueError("load_config needs at least one config file")
+    config: dict[str, Any] = {}
+    for path in paths:
+        _merge(config, yaml.safe_load(Path(path).read_text()) or {})
     validate(config, str(SCHEMA))
     return config
+
+
+def _merge(base: dict[str, Any], update: Mapping[str, Any]) -> None:
+    for key, value in update.items():
+        if isinstance(value, Mapping) and isinstance(base.get(key), dict):
+            _merge(base[key], value)
+        else:
+            base[key] = value
 
 
 def sessions_with_results(config: Mapping[str, Any], sessions: Sequence[str] | None = None,
