@@ -97,8 +97,13 @@ def test_filter_change_changes_the_output(workdir):
     finally:
         write_config(workdir)
         snakemake(workdir)
-    assert len(after) >= len(before)
-    assert not (after.groupby(["frame", "hand_id"]).size() == 21).all() or len(after) > len(before)
+    # the filters only ever remove stereo landmarks: without them every stereo hand-frame stays, and more come
+    # (one-view rows may change: their priors are the stereo frames; see the mono section of the config)
+    def stereo(table):
+        return set(map(tuple, table.loc[table["method"] == "stereo", ["frame", "hand_id"]].drop_duplicates().to_numpy()))
+
+    assert stereo(before) <= stereo(after)
+    assert len(stereo(after)) > len(stereo(before)) or not (after.groupby(["frame", "hand_id"]).size() == 21).all()
 
 
 def test_out_of_range_config_is_rejected_before_any_job(workdir):
