@@ -55,6 +55,7 @@ def load_config(*paths: str | Path) -> dict[str, Any]:
 
 
 def _merge(base: dict[str, Any], update: Mapping[str, Any]) -> None:
+    """Update `base` in place with `update`, recursing into sections that both have as mappings."""
     for key, value in update.items():
         if isinstance(value, Mapping) and isinstance(base.get(key), dict):
             _merge(base[key], value)

@@ -426,7 +426,7 @@ class _Hands:
 
 
 def _interpolate(hands: _Hands, max_gap: int, n_views: int, max_speed_change: float | None = None,
-                 mono_endpoints: bool = True) -> _Hands:
+                 mono_endpoints: bool = False) -> _Hands:
     """Hand-frames filling every gap of at most `max_gap` frames between two reconstructed frames of a track
     (both stereo unless `mono_endpoints`; and, with `max_speed_change` (mm/frame), whose hand's velocity just
     before and after the gap differs from the straight line through it by no more than that)."""
