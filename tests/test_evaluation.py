@@ -108,3 +108,25 @@ def test_session_summary_counts_methods_and_reports_unsmoothed(rig):
     assert summary["mpjpe_stereo_unsmoothed_mm"] == 3.0
     assert summary["jitter_unsmoothed_mm_per_frame2"] == pytest.approx(summary["jitter_mm_per_frame2"])
     assert {"hands_mono", "recall_any_view", "jitter_mm_per_frame2", "bone_length_cv_max"} <= set(SUMMARY_COLUMNS)
+
+
+def test_mono_errors_against_the_tracks_own_hand_and_their_distance_to_stereo():
+    from hands3d.evaluation import mono_errors
+
+    frames = np.arange(8)
+    truth = long_table(np.repeat(TEMPLATE_HAND[None], 8, axis=0), frames, person=0, side="Right")
+    other = long_table(np.repeat(TEMPLATE_HAND[None] + 300.0, 8, axis=0), frames, person=1, side="Right")
+    ground_truth = pd.concat([truth, other], ignore_index=True)
+    offset = np.array([[0, 0, 0], [0, 0, 0], [0, 0, 0], [3, 4, 0], [0, 0, 0], [0, 0, 120], [0, 0, 0], [6, 8, 0]],
+                       dtype=float)
+    method = np.array(["stereo", "stereo", "stereo", "mono", "stereo", "mono", "stereo", "mono"], dtype=object)
+    rows = [0, 1, 2, 3, 5, 7]  # frames 4 and 6 are not reconstructed: the nearest stereo frame is 2
+    table = long_table(TEMPLATE_HAND[None] + offset[rows, None, :], frames[rows], hand_id=2, person=0, side="Right")
+    table["method"] = np.repeat(method[rows], 21)
+    lone = long_table(TEMPLATE_HAND[None] + 300.0, np.array([4]), hand_id=9, person=1, side="Right", method="mono")
+    result = mono_errors(pd.concat([table, lone], ignore_index=True), ground_truth)
+    result = result.set_index(["hand_id", "frame"]).sort_index()
+    assert list(result.index) == [(2, 3), (2, 5), (2, 7), (9, 4)]
+    # errors against the track's own person and side, unmatched, so a 120 mm miss counts whole
+    assert result["error_mm"].tolist() == pytest.approx([5.0, 120.0, 10.0, 0.0])
+    assert result["frames_from_stereo"].tolist() == [1, 3, 5, np.inf]  # hand 9 has no stereo frame

@@ -302,3 +302,30 @@ def recall_detected(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, match_thr
     n = int(detected.sum())
     hit = int(detected[matches["gt"].to_numpy()].sum()) if len(matches) else 0
     return {"ground_truth_hand_frames_detected": n, "recall_detected": hit / n if n else float("nan")}
+
+
+def mono_errors(hands3d: pd.DataFrame, ground_truth: pd.DataFrame) -> pd.DataFrame:
+    """The error of every one-view hand-frame of `hands3d` against the ground-truth hand of its track's person
+    and side in that frame (no matching, so a far-off hand counts with its whole error).
+
+    Returns one row per mono hand-frame: frame, hand_id, frames_from_stereo (to the track's nearest stereo
+    frame; inf for a track without one), error_mm (mean joint distance; NaN where the ground truth has no
+    such hand in that frame).
+    """
+    hands = stack_hands(hands3d, ["frame", "hand_id"])
+    meta = hands3d.drop_duplicates(["frame", "hand_id"]).set_index(["frame", "hand_id"])
+    keys = hands.keys.join(meta[["person", "side", "method"]], on=["frame", "hand_id"])
+    truth = stack_hands(ground_truth, ["frame", "person", "side"])
+    row_of = pd.Series(np.arange(len(truth.keys)), index=pd.MultiIndex.from_frame(truth.keys))
+    is_mono = (keys["method"] == "mono").to_numpy()
+    mono = keys[is_mono]
+    gt_row = row_of.reindex(pd.MultiIndex.from_frame(mono[["frame", "person", "side"]])).to_numpy()
+    found = np.isfinite(gt_row)
+    error = np.full(len(mono), np.nan)
+    error[found] = np.linalg.norm(hands.points[is_mono][found] - truth.points[gt_row[found].astype(int)],
+                                  axis=-1).mean(axis=1)
+    stereo = keys[keys["method"] == "stereo"].groupby("hand_id")["frame"].apply(np.sort)
+    distance = [np.abs(stereo[h] - f).min() if h in stereo.index else np.inf
+                for f, h in zip(mono["frame"], mono["hand_id"])]
+    return pd.DataFrame({"frame": mono["frame"].to_numpy(), "hand_id": mono["hand_id"].to_numpy(),
+                         "frames_from_stereo": distance, "error_mm": error})
