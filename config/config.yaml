@@ -33,6 +33,9 @@ landmarks:
   min_tracking_confidence: 0.2
   mirrored: false        # true only for selfie-mirrored footage
   progress_every: 50     # frames between progress lines in the log
+  tiles: 1               # 2 or more: also cut each frame into that many overlapping columns, each run by its
+                         # own MediaPipe (hands look larger to the palm detector); MediaPipe time x tiles
+  tile_overlap: 0.25     # overlap of neighbouring tiles, fraction of the frame width (wider than a hand)
 
 # Cross-view and over-time hand association (results/{session}/tracks.parquet).
 # Pixels of the raw images, mm. Tuned on rendered 1280x720 dyadic sessions.

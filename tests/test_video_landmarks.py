@@ -57,3 +57,74 @@ def test_handedness_is_swapped_for_ordinary_cameras_only():
 def test_unknown_landmark_setting_is_rejected():
     with pytest.raises(ValueError, match="max_hands"):
         LandmarkParams.from_dict({"max_hands": 2})
+
+
+def test_tiles_cover_the_frame_and_overlap_by_the_asked_width():
+    from hands3d.landmarks import tile_boxes
+
+    assert tile_boxes(1280, 720, 1, 0.25) == [(0, 0, 1280, 720)]
+    assert tile_boxes(1280, 720, 2, 0.25) == [(0, 0, 800, 720), (480, 0, 800, 720)]
+    boxes = tile_boxes(1920, 1080, 3, 0.2)
+    assert boxes[0][0] == 0 and boxes[-1][0] + boxes[-1][2] == 1920  # frame border to frame border
+    shared = [a[0] + a[2] - b[0] for a, b in zip(boxes, boxes[1:])]
+    assert all(abs(s - 0.2 * 1920) <= 2 for s in shared)
+    with pytest.raises(ValueError, match="tiles"):
+        LandmarkParams(tiles=0)
+    with pytest.raises(ValueError, match="tile_overlap"):
+        LandmarkParams(tile_overlap=1.0)
+
+
+def _detection(x0: float, y0: float, score: float) -> dict:
+    """One hand's columns: 21 landmarks on a 100 px palm (wrist at (x0, y0), middle MCP 100 px above)."""
+    offsets = np.linspace(0.0, 100.0, 21)
+    x = x0 + np.sin(offsets) * 20.0
+    y = y0 - offsets
+    y[9] = y0 - 100.0
+    x[9] = x0
+    return {"frame": np.zeros(21, np.int32), "detection": np.zeros(21, np.int8), "landmark": np.arange(21),
+            "x": x, "y": y, "handedness_score": np.full(21, score)}
+
+
+def test_tile_detections_drop_cut_hands_and_keep_a_hand_seen_twice_once():
+    from hands3d.landmarks import merge_tile_detections, tile_boxes
+
+    boxes = tile_boxes(1280, 720, 2, 0.25)  # (0..800) and (480..1280)
+    whole_in_both = [_detection(600, 400, 0.9), _detection(603, 402, 0.95)]  # in the overlap, found twice
+    cut = _detection(790, 300, 0.99)  # touches the inner edge of tile 0 at x = 800
+    whole_right = _detection(1000, 300, 0.8)  # the same hand as `cut`? no: elsewhere, tile 1
+    at_border = _detection(5, 500, 0.7)  # touches the frame's border, not an inner edge: kept
+    detections = [*whole_in_both, cut, whole_right, at_border]
+    kept = merge_tile_detections(detections, [0, 1, 0, 1, 0], boxes, 1280)
+    assert [float(d["handedness_score"][0]) for d in kept] == [0.95, 0.8, 0.7]  # best first, duplicate gone
+    # the left tile's inner edge is at x = 800 - margin; tile 1's at x = 480 + margin
+    assert merge_tile_detections([_detection(470, 300, 0.9)], [1], boxes, 1280) == []
+    assert len(merge_tile_detections([_detection(470, 300, 0.9)], [0], boxes, 1280)) == 1
+
+
+@pytest.mark.slow
+def test_tiled_mediapipe_finds_the_rendered_hands_in_frame_pixels(tmp_path):
+    pytest.importorskip("mediapipe")
+    import pandas as pd
+
+    from hands3d.calibration import load_camera
+    from hands3d.landmarks import extract_landmarks
+    from hands3d.projection import project
+    from hands3d.synthetic import synthesize_session
+
+    synthesize_session(tmp_path, n_frames=6, seed=5)
+    camera = load_camera(tmp_path / "FC2.yaml", "FC2")
+    truth = pd.read_parquet(tmp_path / "ground_truth.parquet").sort_values(["frame", "person", "side", "landmark"])
+    uv = project(truth[["X", "Y", "Z"]].to_numpy().reshape(-1, 21, 3), camera)  # (hands, 21, 2)
+    frames = truth["frame"].to_numpy()[::21]
+    table, facts = extract_landmarks(tmp_path / "FC2.mp4", LandmarkParams(tiles=2))
+    assert facts["frames"] == 6
+    placed = []
+    for (frame, _), det in table.groupby(["frame", "detection"]):
+        xy = det.sort_values("landmark")[["x", "y"]].to_numpy()
+        errors = np.median(np.linalg.norm(uv[frames == frame] - xy, axis=-1), axis=-1)
+        if errors.min() < 20.0:
+            placed.append((int(frame), xy[:, 0].min()))
+    assert {f for f, _ in placed} == set(range(6))  # well-placed hands in every frame, in the frame's pixels
+    # a hand wholly right of x = 800 is only in the second tile (x 480-1280): its shift is right too
+    assert sum(x_min > 800 for _, x_min in placed) >= 4
+    assert table.groupby("frame")["detection"].nunique().max() <= 2 * 4

@@ -1,4 +1,11 @@
-"""2D hand landmarks per camera with MediaPipe Hands, in one streaming pass over a video."""
+"""2D hand landmarks per camera with MediaPipe Hands, in one streaming pass over a video.
+
+MediaPipe's palm detector sees the whole frame shrunk to 192x192 px, so in a wide frame a hand is a few
+pixels wide there. With `tiles` > 1 each frame is also cut into that many overlapping columns, each run
+by its own MediaPipe instance (its own tracking over time): a hand is larger to the detector. A detection
+that touches a tile's inner edge is a cut hand and is dropped (the neighbouring tile, overlapping by
+`tile_overlap` of the frame width, sees it whole); the same hand found by two tiles is kept once.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +13,7 @@ import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import cv2
 import numpy as np
@@ -32,6 +39,14 @@ class LandmarkParams:
     min_tracking_confidence: float = 0.2
     mirrored: bool = False  # True only for selfie-mirrored footage; MediaPipe's labels assume mirroring
     progress_every: int = 50  # frames between progress lines in the log
+    tiles: int = 1  # overlapping columns the frame is cut into, each its own MediaPipe instance; 1: whole frame
+    tile_overlap: float = 0.25  # overlap of neighbouring tiles, as a fraction of the frame width
+
+    def __post_init__(self) -> None:
+        if self.tiles < 1:
+            raise ValueError(f"landmarks.tiles must be >= 1, got {self.tiles}")
+        if not 0.0 < self.tile_overlap < 1.0:
+            raise ValueError(f"landmarks.tile_overlap must be between 0 and 1, got {self.tile_overlap}")
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "LandmarkParams":
@@ -45,6 +60,44 @@ def correct_handedness(label: str, mirrored: bool) -> str:
     return {"Left": "Right", "Right": "Left"}[label]
 
 
+def tile_boxes(width: int, height: int, tiles: int, overlap: float) -> list[tuple[int, int, int, int]]:
+    """(x0, y0, w, h) of `tiles` full-height columns covering the frame, neighbours overlapping by
+    `overlap` * width px (one tile: the whole frame)."""
+    if tiles == 1:
+        return [(0, 0, width, height)]
+    shared = int(round(overlap * width))
+    tile_width = min(width, -(-(width + (tiles - 1) * shared) // tiles))  # ceil
+    starts = np.linspace(0, width - tile_width, tiles).round().astype(int)
+    return [(int(x0), 0, int(tile_width), height) for x0 in starts]
+
+
+def merge_tile_detections(detections: list[dict[str, np.ndarray]], tile_of: Sequence[int],
+                          boxes: Sequence[tuple[int, int, int, int]], width: int,
+                          margin_px: float = 8.0) -> list[dict[str, np.ndarray]]:
+    """The detections of one frame from several tiles, as one frame's detections.
+
+    detections: per detection the columns of one hand (21 rows each, x, y already in frame pixels);
+    tile_of: the tile each came from. A detection with a landmark within `margin_px` of an inner edge of
+    its tile (one that is not the frame's border) is dropped; of detections whose landmarks lie within half
+    a palm length (wrist to middle-finger MCP, median over landmarks) of each other, the one with the
+    higher handedness score is kept. Returns the kept detections, best first.
+    """
+    kept: list[dict[str, np.ndarray]] = []
+    order = np.argsort([-float(d["handedness_score"][0]) for d in detections], kind="stable")
+    for i in order:
+        d = detections[i]
+        x0, _, w, _ = boxes[tile_of[i]]
+        if (x0 > 0 and d["x"].min() < x0 + margin_px) or (x0 + w < width and d["x"].max() > x0 + w - margin_px):
+            continue  # cut by the tile's inner edge
+        xy = np.stack([d["x"], d["y"]], axis=-1)
+        palm = float(np.linalg.norm(xy[0] - xy[9]))
+        if any(np.median(np.linalg.norm(xy - np.stack([k["x"], k["y"]], axis=-1), axis=-1)) < 0.5 * palm
+               for k in kept):
+            continue  # the same hand, seen by another tile too
+        kept.append(d)
+    return kept
+
+
 def extract_landmarks(video: str | Path, params: LandmarkParams,
                       max_frames: int | None = None) -> tuple[pd.DataFrame, dict[str, Any]]:
     """Run MediaPipe Hands (video mode) over every frame of `video` (the first `max_frames` if given).
@@ -56,28 +109,36 @@ def extract_landmarks(video: str | Path, params: LandmarkParams,
     import mediapipe as mp  # heavy import, only where it is used
 
     info = probe_video(video)
-    hands = mp.solutions.hands.Hands(
+    boxes = tile_boxes(info.width, info.height, params.tiles, params.tile_overlap)
+    instances = [mp.solutions.hands.Hands(
         static_image_mode=False,
         max_num_hands=params.max_num_hands,
         model_complexity=params.model_complexity,
         min_detection_confidence=params.min_detection_confidence,
         min_tracking_confidence=params.min_tracking_confidence,
-    )
+    ) for _ in boxes]
     chunks: list[dict[str, np.ndarray]] = []
     start = time.perf_counter()
     n_frames = 0
     try:
         for frame_index, bgr in iter_frames(video, max_frames):
             height, width = bgr.shape[:2]
-            result = hands.process(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+            rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
             n_frames = frame_index + 1
-            if result.multi_hand_landmarks:
-                chunks.append(_frame_rows(frame_index, result, width, height, params.mirrored))
+            if len(boxes) == 1:
+                result = instances[0].process(rgb)
+                if result.multi_hand_landmarks:
+                    chunks.append(_frame_rows(frame_index, result, width, height, params.mirrored))
+            else:
+                rows = _tiled_frame_rows(frame_index, rgb, instances, boxes, params.mirrored)
+                if rows is not None:
+                    chunks.append(rows)
             if n_frames % params.progress_every == 0:
                 elapsed = time.perf_counter() - start
                 log.info("%s: %d/%d frames, %.1f frames/s", video, n_frames, info.frame_count, n_frames / elapsed)
     finally:
-        hands.close()
+        for hands in instances:
+            hands.close()
     seconds = time.perf_counter() - start
     expected = min(info.frame_count, max_frames or info.frame_count)
     if info.frame_count > 0 and n_frames < expected:
@@ -98,6 +159,29 @@ def extract_landmarks(video: str | Path, params: LandmarkParams,
         "seconds": seconds,
     }
     return table, facts
+
+
+def _tiled_frame_rows(frame: int, rgb: np.ndarray, instances: Sequence[Any], boxes: Sequence[tuple[int, int, int, int]],
+                      mirrored: bool) -> dict[str, np.ndarray] | None:
+    """Columns for one frame's detections over all tiles (hands3d.landmarks module docstring); None: none."""
+    detections: list[dict[str, np.ndarray]] = []
+    tile_of: list[int] = []
+    for t, ((x0, y0, w, h), hands) in enumerate(zip(boxes, instances)):
+        result = hands.process(np.ascontiguousarray(rgb[y0:y0 + h, x0:x0 + w]))
+        if not result.multi_hand_landmarks:
+            continue
+        rows = _frame_rows(frame, result, w, h, mirrored)
+        rows["x"] = rows["x"] + x0
+        rows["y"] = rows["y"] + y0
+        for d in range(len(result.multi_hand_landmarks)):
+            detections.append({k: v[d * N_LANDMARKS:(d + 1) * N_LANDMARKS] for k, v in rows.items()})
+            tile_of.append(t)
+    kept = merge_tile_detections(detections, tile_of, boxes, rgb.shape[1])
+    if not kept:
+        return None
+    for d, columns in enumerate(kept):
+        columns["detection"] = np.full(N_LANDMARKS, d, dtype=np.int8)
+    return {k: np.concatenate([c[k] for c in kept]) for k in kept[0]}
 
 
 def _frame_rows(frame: int, result: Any, width: int, height: int, mirrored: bool) -> dict[str, np.ndarray]:
