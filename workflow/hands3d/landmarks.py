@@ -173,6 +173,7 @@ def _tiled_frame_rows(frame: int, rgb: np.ndarray, instances: Sequence[Any], box
         rows = _frame_rows(frame, result, w, h, mirrored)
         rows["x"] = rows["x"] + x0
         rows["y"] = rows["y"] + y0
+        rows["z"] = rows["z"] * (w / rgb.shape[1])  # MediaPipe's z has the scale of x / image width
         for d in range(len(result.multi_hand_landmarks)):
             detections.append({k: v[d * N_LANDMARKS:(d + 1) * N_LANDMARKS] for k, v in rows.items()})
             tile_of.append(t)
