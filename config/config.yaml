@@ -33,8 +33,9 @@ landmarks:
   min_tracking_confidence: 0.2
   mirrored: false        # true only for selfie-mirrored footage
   progress_every: 50     # frames between progress lines in the log
-  tiles: 1               # 2 or more: also cut each frame into that many overlapping columns, each run by its
-                         # own MediaPipe (hands look larger to the palm detector); MediaPipe time x tiles
+  tiles: 2               # overlapping columns each frame is cut into, each run by its own MediaPipe (hands
+                         # look larger to the palm detector): recall -2 to +16 points (median +3) on the ten
+                         # sessions of README "Measured", MediaPipe time x2.3; 1: the whole frame at once
   tile_overlap: 0.25     # overlap of neighbouring tiles, fraction of the frame width (wider than a hand)
 
 # Cross-view and over-time hand association (results/{session}/tracks.parquet).

@@ -39,7 +39,7 @@ class LandmarkParams:
     min_tracking_confidence: float = 0.2
     mirrored: bool = False  # True only for selfie-mirrored footage; MediaPipe's labels assume mirroring
     progress_every: int = 50  # frames between progress lines in the log
-    tiles: int = 1  # overlapping columns the frame is cut into, each its own MediaPipe instance; 1: whole frame
+    tiles: int = 2  # overlapping columns the frame is cut into, each its own MediaPipe instance; 1: whole frame
     tile_overlap: float = 0.25  # overlap of neighbouring tiles, as a fraction of the frame width
 
     def __post_init__(self) -> None:

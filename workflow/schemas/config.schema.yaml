@@ -44,7 +44,7 @@ properties:
       min_tracking_confidence: {type: number, minimum: 0, maximum: 1, default: 0.2}
       mirrored: {type: boolean, default: false}
       progress_every: {type: integer, minimum: 1, default: 50}
-      tiles: {type: integer, minimum: 1, maximum: 8, default: 1}
+      tiles: {type: integer, minimum: 1, maximum: 8, default: 2}
       tile_overlap: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.25}
     additionalProperties: false
   association:
