@@ -1,8 +1,8 @@
 """2D hand landmarks per camera with MediaPipe Hands, in one streaming pass over a video.
 
 MediaPipe's palm detector sees the whole frame shrunk to 192x192 px, so in a wide frame a hand is a few
-pixels wide there. With `tiles` > 1 each frame is also cut into that many overlapping columns, each run
-by its own MediaPipe instance (its own tracking over time): a hand is larger to the detector. A detection
+pixels wide there. With `tiles` > 1 each frame is instead cut into that many overlapping columns, each
+run by its own MediaPipe instance (its own tracking over time): a hand is larger to the detector. A detection
 that touches a tile's inner edge is a cut hand and is dropped (the neighbouring tile, overlapping by
 `tile_overlap` of the frame width, sees it whole); the same hand found by two tiles is kept once.
 """
@@ -100,7 +100,8 @@ def merge_tile_detections(detections: list[dict[str, np.ndarray]], tile_of: Sequ
 
 def extract_landmarks(video: str | Path, params: LandmarkParams,
                       max_frames: int | None = None) -> tuple[pd.DataFrame, dict[str, Any]]:
-    """Run MediaPipe Hands (video mode) over every frame of `video` (the first `max_frames` if given).
+    """Run MediaPipe Hands (video mode) over every frame of `video` (the first `max_frames` if given), on the
+    whole frame or, with `params.tiles` > 1, on overlapping columns of it (module docstring).
 
     Returns the landmarks table (README, "landmarks/{camera}.parquet"; 21 rows per detection, x, y in
     pixels of the raw image) and video facts (frame count actually decoded, fps, width, height,
@@ -109,20 +110,22 @@ def extract_landmarks(video: str | Path, params: LandmarkParams,
     import mediapipe as mp  # heavy import, only where it is used
 
     info = probe_video(video)
-    boxes = tile_boxes(info.width, info.height, params.tiles, params.tile_overlap)
+    boxes: list[tuple[int, int, int, int]] = []  # from the first decoded frame's size
     instances = [mp.solutions.hands.Hands(
         static_image_mode=False,
         max_num_hands=params.max_num_hands,
         model_complexity=params.model_complexity,
         min_detection_confidence=params.min_detection_confidence,
         min_tracking_confidence=params.min_tracking_confidence,
-    ) for _ in boxes]
+    ) for _ in range(params.tiles)]
     chunks: list[dict[str, np.ndarray]] = []
     start = time.perf_counter()
     n_frames = 0
     try:
         for frame_index, bgr in iter_frames(video, max_frames):
             height, width = bgr.shape[:2]
+            if not boxes:
+                boxes = tile_boxes(width, height, params.tiles, params.tile_overlap)
             rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
             n_frames = frame_index + 1
             if len(boxes) == 1:
