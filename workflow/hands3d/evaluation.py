@@ -324,8 +324,11 @@ def mono_errors(hands3d: pd.DataFrame, ground_truth: pd.DataFrame) -> pd.DataFra
     error = np.full(len(mono), np.nan)
     error[found] = np.linalg.norm(hands.points[is_mono][found] - truth.points[gt_row[found].astype(int)],
                                   axis=-1).mean(axis=1)
-    stereo = keys[keys["method"] == "stereo"].groupby("hand_id")["frame"].apply(np.sort)
-    distance = [np.abs(stereo[h] - f).min() if h in stereo.index else np.inf
-                for f, h in zip(mono["frame"], mono["hand_id"])]
+    from hands3d.mono import predict_landmarks  # the reconstruction's own distance to a track's stereo frames
+
+    is_stereo = (keys["method"] == "stereo").to_numpy()
+    _, distance = predict_landmarks(mono["frame"].to_numpy(), mono["hand_id"].to_numpy(),
+                                    keys["frame"].to_numpy()[is_stereo], keys["hand_id"].to_numpy()[is_stereo],
+                                    hands.points[is_stereo])
     return pd.DataFrame({"frame": mono["frame"].to_numpy(), "hand_id": mono["hand_id"].to_numpy(),
                          "frames_from_stereo": distance, "error_mm": error})
