@@ -8,14 +8,31 @@ import pytest
 
 from conftest import TEMPLATE_HAND, hand_points, landmarks_from_hands
 from hands3d.association import AssociationParams, associate
-from hands3d.bones import BONES, LINKS, bone_lengths, link_lengths
-from hands3d.mono import (HandTerms, MonoParams, _solve_dense, fit_hands, predict_landmarks, solve_palm_skeleton,
+from hands3d.bones import BONES, LINKS, N_LANDMARKS, bone_lengths, link_lengths
+from hands3d.mono import (HandTerms, MonoParams, fit_hands, predict_landmarks, solve_palm_skeleton,
                           solve_skeleton, start_on_rays)
 from hands3d.projection import project
 from hands3d.reconstruction import (BoneParams, FilterParams, InterpolationParams, TriangulationParams,
                                     reconstruct_session)
 
 N_FRAMES = 60
+
+
+def solve_dense(diag: np.ndarray, off: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """The reference for hands3d.mono.solve_skeleton / solve_palm_skeleton: dense (H, 63, 63) solves, LINKS."""
+    n = diag.shape[0]
+    full = np.zeros((n, N_LANDMARKS, N_LANDMARKS, 3, 3))
+    full[:, np.arange(N_LANDMARKS), np.arange(N_LANDMARKS)] = diag
+    full[:, LINKS[:, 1], LINKS[:, 0]] = off
+    full[:, LINKS[:, 0], LINKS[:, 1]] = off.swapaxes(-1, -2)
+    full = full.transpose(0, 1, 3, 2, 4).reshape(n, 3 * N_LANDMARKS, 3 * N_LANDMARKS)
+    with np.errstate(all="ignore"):
+        try:
+            x = np.linalg.solve(full, rhs.reshape(n, -1, 1))[..., 0]
+        except np.linalg.LinAlgError:
+            x = np.stack([np.linalg.lstsq(a, b.ravel(), rcond=None)[0] for a, b in zip(full, rhs)])
+    return x.reshape(n, N_LANDMARKS, 3)
+
 GAP = range(20, 40)  # FC2 loses the hand for these 20 frames
 
 
@@ -92,9 +109,9 @@ def test_skeleton_solvers_match_a_dense_solve():
     expected = np.linalg.solve(dense, rhs.reshape(n, 63, 1))[..., 0].reshape(n, 21, 3)
     np.testing.assert_allclose(solve_skeleton(diag, off, rhs), expected, atol=1e-10)
     off_links = np.concatenate([off, np.zeros((n, len(LINKS) - len(BONES), 3, 3))], axis=1)
-    np.testing.assert_allclose(_solve_dense(diag, off_links, rhs), expected, atol=1e-10)
+    np.testing.assert_allclose(solve_dense(diag, off_links, rhs), expected, atol=1e-10)
     off_links[:, len(BONES):] = 0.3 * rng.normal(size=(n, len(LINKS) - len(BONES), 3, 3))  # palm links
-    np.testing.assert_allclose(solve_palm_skeleton(diag, off_links, rhs), _solve_dense(diag, off_links, rhs),
+    np.testing.assert_allclose(solve_palm_skeleton(diag, off_links, rhs), solve_dense(diag, off_links, rhs),
                                atol=1e-10)
 
 

@@ -36,10 +36,11 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from hands3d.bones import BONES, LINKS, N_BONES, N_LANDMARKS, bone_residuals
+from hands3d.bones import BONES, LINKS, N_BONES, N_LANDMARKS, bone_residuals, link_lengths
 from hands3d.settings import from_section
 from hands3d.camera import Camera
 from hands3d.projection import project, project_with_jacobian, undistort_normalized
+from hands3d.triangulation import robust_loss
 
 log = logging.getLogger(__name__)
 
@@ -120,20 +121,6 @@ class HandTerms:
                          self.prior_sigma_mm[rows], self.directions[rows])
 
 
-def _loss(z: np.ndarray, loss: str) -> tuple[np.ndarray, np.ndarray]:
-    """rho(z) and rho'(z) of z = squared scaled residual (scipy.optimize.least_squares conventions)."""
-    if loss == "linear":
-        return z, np.ones_like(z)
-    if loss == "soft_l1":
-        sq = np.sqrt(1.0 + z)
-        return 2.0 * (sq - 1.0), 1.0 / sq
-    if loss == "huber":
-        small = z <= 1.0
-        sq = np.sqrt(np.where(small, 1.0, z))
-        return np.where(small, z, 2.0 * sq - 1.0), np.where(small, 1.0, 1.0 / sq)
-    raise ValueError(f"loss must be linear, soft_l1 or huber, got {loss!r}")
-
-
 def _evaluate(points: np.ndarray, terms: HandTerms, cameras: Sequence[Camera], loss: str, scale_px: float,
               bone_sigma: float, shape_sigma: float | None, jacobian: bool):
     """Cost (H,) and, with `jacobian`, the Gauss-Newton (IRLS) normal equations in skeleton form.
@@ -163,7 +150,7 @@ def _evaluate(points: np.ndarray, terms: HandTerms, cameras: Sequence[Camera], l
         sq = np.where(seen, (e ** 2).sum(axis=-1), 0.0)
         behind = (seen & ~np.isfinite(sq)).any(axis=1)
         sq = np.where(np.isfinite(sq), sq, 0.0)
-        rho, drho = _loss(sq / scale_px ** 2, loss)
+        rho, drho, _ = robust_loss(sq / scale_px ** 2, loss)
         cost += (w[:, None] * rho * seen).sum(axis=1)
         cost[behind] = np.inf
         if jacobian:
@@ -292,22 +279,6 @@ def solve_palm_skeleton(diag: np.ndarray, off: np.ndarray, rhs: np.ndarray) -> n
     return x
 
 
-def _solve_dense(diag: np.ndarray, off: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """:func:`solve_skeleton` for any links (hands3d.bones.LINKS): dense (H, 63, 63) solves."""
-    n = diag.shape[0]
-    full = np.zeros((n, N_LANDMARKS, N_LANDMARKS, 3, 3))
-    full[:, np.arange(N_LANDMARKS), np.arange(N_LANDMARKS)] = diag
-    full[:, LINKS[:, 1], LINKS[:, 0]] = off
-    full[:, LINKS[:, 0], LINKS[:, 1]] = off.swapaxes(-1, -2)
-    full = full.transpose(0, 1, 3, 2, 4).reshape(n, 3 * N_LANDMARKS, 3 * N_LANDMARKS)
-    with np.errstate(all="ignore"):
-        try:
-            x = np.linalg.solve(full, rhs.reshape(n, -1, 1))[..., 0]
-        except np.linalg.LinAlgError:
-            x = np.stack([np.linalg.lstsq(a, b.ravel(), rcond=None)[0] for a, b in zip(full, rhs)])
-    return x.reshape(n, N_LANDMARKS, 3)
-
-
 def fit_hands(initial: np.ndarray, terms: HandTerms, cameras: Sequence[Camera], *, loss: str = "soft_l1",
               loss_scale_px: float = 4.0, bone_sigma_mm: float = 1.5, shape_sigma_mm: float | None = None,
               max_iterations: int = 30, tolerance_mm: float = 1e-3) -> np.ndarray:
@@ -352,8 +323,7 @@ def _fit_chunk(initial, terms, cameras, loss, scale_px, bone_sigma, shape_sigma,
         if mono.any():
             rows = np.flatnonzero(mono)
             center = centers[np.argmax(t.weights[rows] > 0, axis=1)][:, None, :]  # (M, 1, 3)
-            links = BONES if t.bone_lengths.shape[1] == N_BONES else LINKS
-            length = np.linalg.norm(x[rows][:, links[:, 1]] - x[rows][:, links[:, 0]], axis=-1)
+            length = link_lengths(x[rows], BONES if t.bone_lengths.shape[1] == N_BONES else LINKS)
             target = t.bone_lengths[rows]
             valid = np.isfinite(target) & (length > 0)
             with np.errstate(all="ignore"):

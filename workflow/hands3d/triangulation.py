@@ -200,7 +200,7 @@ def _dlt(points: np.ndarray, weights: np.ndarray, projections: np.ndarray) -> np
 
 
 # ---------------------------------------------------------------------------------------------- robust loss
-def _loss(z: np.ndarray, loss: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def robust_loss(z: np.ndarray, loss: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """rho(z), rho'(z), rho''(z) for z = squared scaled residual (scipy.optimize.least_squares conventions)."""
     if loss == "linear":
         one = np.ones_like(z)
@@ -342,7 +342,7 @@ def _refine(
         sq = np.where(used, sq, 0.0)
         if robust:
             z = sq / scale2
-            rho, drho, d2rho = _loss(z, loss)
+            rho, drho, d2rho = robust_loss(z, loss)
             cost = _dot0(w, rho) * scale2
             omega = w * drho
             # Second-order term of the robust loss along each view's residual (Triggs et al. 2000, as scipy
