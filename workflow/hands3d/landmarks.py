@@ -83,6 +83,7 @@ def merge_tile_detections(detections: list[dict[str, np.ndarray]], tile_of: Sequ
     higher handedness score is kept. Returns the kept detections, best first.
     """
     kept: list[dict[str, np.ndarray]] = []
+    kept_xy: list[np.ndarray] = []
     order = np.argsort([-float(d["handedness_score"][0]) for d in detections], kind="stable")
     for i in order:
         d = detections[i]
@@ -91,10 +92,10 @@ def merge_tile_detections(detections: list[dict[str, np.ndarray]], tile_of: Sequ
             continue  # cut by the tile's inner edge
         xy = np.stack([d["x"], d["y"]], axis=-1)
         palm = float(np.linalg.norm(xy[0] - xy[9]))
-        if any(np.median(np.linalg.norm(xy - np.stack([k["x"], k["y"]], axis=-1), axis=-1)) < 0.5 * palm
-               for k in kept):
+        if any(np.median(np.linalg.norm(xy - other, axis=-1)) < 0.5 * palm for other in kept_xy):
             continue  # the same hand, seen by another tile too
         kept.append(d)
+        kept_xy.append(xy)
     return kept
 
 
@@ -126,14 +127,13 @@ def extract_landmarks(video: str | Path, params: LandmarkParams,
             height, width = bgr.shape[:2]
             if not boxes:
                 boxes = tile_boxes(width, height, params.tiles, params.tile_overlap)
-            rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
             n_frames = frame_index + 1
             if len(boxes) == 1:
-                result = instances[0].process(rgb)
+                result = instances[0].process(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
                 if result.multi_hand_landmarks:
                     chunks.append(_frame_rows(frame_index, result, width, height, params.mirrored))
             else:
-                rows = _tiled_frame_rows(frame_index, rgb, instances, boxes, params.mirrored)
+                rows = _tiled_frame_rows(frame_index, bgr, instances, boxes, params.mirrored)
                 if rows is not None:
                     chunks.append(rows)
             if n_frames % params.progress_every == 0:
@@ -164,23 +164,23 @@ def extract_landmarks(video: str | Path, params: LandmarkParams,
     return table, facts
 
 
-def _tiled_frame_rows(frame: int, rgb: np.ndarray, instances: Sequence[Any], boxes: Sequence[tuple[int, int, int, int]],
+def _tiled_frame_rows(frame: int, bgr: np.ndarray, instances: Sequence[Any], boxes: Sequence[tuple[int, int, int, int]],
                       mirrored: bool) -> dict[str, np.ndarray] | None:
-    """Columns for one frame's detections over all tiles (hands3d.landmarks module docstring); None: none."""
+    """Columns for one frame's (BGR) detections over all tiles (hands3d.landmarks module docstring); None: none."""
     detections: list[dict[str, np.ndarray]] = []
     tile_of: list[int] = []
     for t, ((x0, y0, w, h), hands) in enumerate(zip(boxes, instances)):
-        result = hands.process(np.ascontiguousarray(rgb[y0:y0 + h, x0:x0 + w]))
+        result = hands.process(cv2.cvtColor(bgr[y0:y0 + h, x0:x0 + w], cv2.COLOR_BGR2RGB))  # a new, contiguous tile
         if not result.multi_hand_landmarks:
             continue
         rows = _frame_rows(frame, result, w, h, mirrored)
         rows["x"] = rows["x"] + x0
         rows["y"] = rows["y"] + y0
-        rows["z"] = rows["z"] * (w / rgb.shape[1])  # MediaPipe's z has the scale of x / image width
+        rows["z"] = rows["z"] * (w / bgr.shape[1])  # MediaPipe's z has the scale of x / image width
         for d in range(len(result.multi_hand_landmarks)):
             detections.append({k: v[d * N_LANDMARKS:(d + 1) * N_LANDMARKS] for k, v in rows.items()})
             tile_of.append(t)
-    kept = merge_tile_detections(detections, tile_of, boxes, rgb.shape[1])
+    kept = merge_tile_detections(detections, tile_of, boxes, bgr.shape[1])
     if not kept:
         return None
     for d, columns in enumerate(kept):
