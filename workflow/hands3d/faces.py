@@ -67,7 +67,6 @@ class FaceBlurrer:
         self._detector = mp.solutions.face_detection.FaceDetection(
             model_selection=params.model_selection, min_detection_confidence=params.min_confidence)
         self._recent: deque[np.ndarray] = deque(maxlen=params.hold_frames + 1)
-        self.frames = 0
         self.frames_with_faces = 0
 
     def detect(self, bgr: np.ndarray) -> np.ndarray:
@@ -90,7 +89,6 @@ class FaceBlurrer:
 
     def boxes_of(self, bgr: np.ndarray) -> np.ndarray:
         found = self.detect(bgr)
-        self.frames += 1
         self.frames_with_faces += bool(len(found))
         self._recent.append(found)
         return np.concatenate(list(self._recent), axis=0)

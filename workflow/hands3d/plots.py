@@ -17,6 +17,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from hands3d.atomic import atomic_output  # noqa: E402
+from hands3d.bones import bone_lengths  # noqa: E402
 from hands3d.exports import stack_hands3d  # noqa: E402
 from hands3d.skeleton import BONES  # noqa: E402
 
@@ -242,8 +243,7 @@ def bone_length_table(hands3d: pd.DataFrame) -> tuple[pd.DataFrame, np.ndarray]:
     """Per hand-frame keys (frame, hand_id, person, side, method) and bone lengths (H, 20), NaN where a
     bone's end is missing; bones in BONES order (four per finger: thumb, index, middle, ring, pinky)."""
     stack = stack_hands3d(hands3d)
-    lengths = np.linalg.norm(stack.points[:, BONES[:, 1]] - stack.points[:, BONES[:, 0]], axis=-1)
-    return stack.keys, lengths
+    return stack.keys, bone_lengths(stack.points)
 
 
 def plot_bone_lengths(hands3d: pd.DataFrame, path: str | Path, title: str = "") -> None:
@@ -268,7 +268,7 @@ def plot_bone_lengths(hands3d: pd.DataFrame, path: str | Path, title: str = "") 
             frames, values = _with_gaps(keys["frame"].to_numpy()[rows], lengths[rows])
             marker = "o" if len(rows) < 50 else None
             with np.errstate(invalid="ignore", divide="ignore"):
-                mean = np.nanmean(lengths[rows], axis=0) if len(rows) else np.full(20, np.nan)
+                mean = np.nanmean(lengths[rows], axis=0)  # rows of a hand_id found in sel: never empty
                 cvs.append(np.nanstd(lengths[rows], axis=0) / mean)
             for bone in range(len(BONES)):
                 finger, segment = divmod(bone, 4)
