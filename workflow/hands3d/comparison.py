@@ -20,7 +20,7 @@ from hands3d.baselines import associate_detection_order, associate_oracle
 from hands3d.calibration import load_cameras
 from hands3d.camera import Camera
 from hands3d.evaluation import (METHODS as RECONSTRUCTION_METHODS, detected_hand_frames, evaluate,
-                                ideal_smoothing_error, recall_detected, stack_hands, track_metrics)
+                                ideal_smoothing_error, stack_hands, track_metrics)
 from hands3d.reconstruction import (BoneParams, FilterParams, InterpolationParams, MonoParams, SmoothingParams,
                                     TriangulationParams, reconstruct, reconstruct_session)
 from hands3d.sheet import load_sessions
@@ -146,8 +146,7 @@ def compare_reconstructions(landmarks: Mapping[str, pd.DataFrame], tracks: pd.Da
         if "smoothing" in on:
             tables[f"{step}_unsmoothed"] = result.raw
         for name, table in tables.items():
-            row = evaluate(table, ground_truth, cameras, match_threshold)
-            row.update(recall_detected(table, ground_truth, match_threshold, detected))
+            row = evaluate(table, ground_truth, cameras, match_threshold, detected=detected)
             row["mpjpe_stereo_ideal_smoothing_mm"] = ideal_smoothing_error(table, ground_truth, match_threshold)
             row.update(track_metrics(table))
             counts = table.drop_duplicates(["frame", "hand_id"])["method"].value_counts()

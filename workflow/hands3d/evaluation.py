@@ -104,13 +104,15 @@ def match_hands(reconstructed: HandFrames, truth: HandFrames, threshold: float) 
 
 def evaluate(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, cameras: Sequence[Camera],
              match_threshold: float = 100.0,
-             landmarks: Mapping[str, pd.DataFrame] | None = None) -> dict[str, Any]:
+             landmarks: Mapping[str, pd.DataFrame] | None = None,
+             detected: np.ndarray | None = None) -> dict[str, Any]:
     """Ground-truth metrics of one session (README, "Ground-truth metrics").
 
     With the session's `landmarks` tables, also the recall over the ground-truth hand-frames that
     MediaPipe detected in at least one view (each detection matched to the ground-truth hand whose
     projection it matches, hands3d.baselines.associate_oracle): what any reconstruction that
-    invents no hand can reach.
+    invents no hand can reach. `detected` gives that mask ((G,) bool, :func:`detected_hand_frames`)
+    when it is already known, e.g. for several reconstructions of one session.
     """
     rec = stack_hands(hands3d, ["frame", "hand_id"])
     truth = stack_hands(ground_truth, ["frame", "person", "side"])
@@ -136,8 +138,9 @@ def evaluate(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, cameras: Sequenc
         "ground_truth_hand_frames_visible_any_view": n_visible_any,
         "recall_any_view": matched_any / n_visible_any if n_visible_any else float("nan"),
     }
-    if landmarks is not None:
+    if detected is None and landmarks is not None:
         detected = detected_hand_frames(landmarks, cameras, ground_truth, truth.keys)
+    if detected is not None:
         n_detected = int(detected.sum())
         matched_detected = int(detected[matches["gt"].to_numpy()].sum()) if len(matches) else 0
         metrics["ground_truth_hand_frames_detected"] = n_detected
@@ -293,15 +296,6 @@ def ideal_smoothing_error(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, mat
     smoothed = np.concatenate([uniform_filter1d(part, size=window, axis=0, mode="nearest")
                                for part in np.split(error, starts[1:])])
     return float(np.nanmean(np.linalg.norm(smoothed, axis=-1)))
-
-
-def recall_detected(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, match_threshold: float,
-                     detected: np.ndarray) -> dict[str, Any]:
-    truth = stack_hands(ground_truth, ["frame", "person", "side"])
-    matches = match_hands(stack_hands(hands3d, ["frame", "hand_id"]), truth, match_threshold)
-    n = int(detected.sum())
-    hit = int(detected[matches["gt"].to_numpy()].sum()) if len(matches) else 0
-    return {"ground_truth_hand_frames_detected": n, "recall_detected": hit / n if n else float("nan")}
 
 
 def mono_errors(hands3d: pd.DataFrame, ground_truth: pd.DataFrame) -> pd.DataFrame:
