@@ -22,10 +22,10 @@ from pathlib import Path
 import pandas as pd
 
 from hands3d.comparison import COMPARISON_STEPS, TARGETS, compare_reconstructions, load_config, sessions_with_results
+from hands3d.reconstruction import SECTIONS
 from hands3d.tables import read_table
 
 REPO = Path(__file__).resolve().parents[1]
-SECTIONS = ("triangulation", "filtering", "bones", "mono", "interpolation", "smoothing")
 
 
 def main() -> None:

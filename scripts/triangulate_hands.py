@@ -2,8 +2,8 @@
 
 from hands3d.calibration import load_cameras
 from hands3d.logs import log_to_file
-from hands3d.reconstruction import (BoneParams, FilterParams, InterpolationParams, MonoParams, SmoothingParams,
-                                    TriangulationParams, reconstruct_session)
+from hands3d.reconstruction import (SECTIONS, BoneParams, FilterParams, InterpolationParams, MonoParams,
+                                    SmoothingParams, TriangulationParams, reconstruct_session)
 from hands3d.tables import read_table, write_table
 
 log_to_file(snakemake.log[0])
@@ -17,8 +17,7 @@ result = reconstruct_session(
     bones=BoneParams.from_dict(p.bones), mono=MonoParams.from_dict(p.mono),
     interpolation=InterpolationParams.from_dict(p.interpolation), smoothing=SmoothingParams.from_dict(p.smoothing),
 )
-sections = ("triangulation", "filtering", "bones", "mono", "interpolation", "smoothing")
-meta = {"session": snakemake.wildcards.session, "cameras": names, "params": {s: getattr(p, s) for s in sections},
+meta = {"session": snakemake.wildcards.session, "cameras": names, "params": {s: getattr(p, s) for s in SECTIONS},
         "bone_lengths_mm": {str(k): v for k, v in result.bone_lengths.items()}}
 write_table(result.hands3d, snakemake.output.hands3d, "hands3d", meta)
 write_table(result.raw, snakemake.output.raw, "hands3d", {**meta, "smoothing_applied": False})

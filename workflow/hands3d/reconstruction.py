@@ -48,6 +48,9 @@ from hands3d.skeleton import N_LANDMARKS
 
 log = logging.getLogger(__name__)
 
+#: the config sections :func:`reconstruct_session` is set up from
+SECTIONS = ("triangulation", "filtering", "bones", "mono", "interpolation", "smoothing")
+
 __all__ = ["BONES", "BoneParams", "FilterParams", "HandObservations", "InterpolationParams", "MonoParams",
            "Reconstruction", "SmoothingParams", "TriangulationParams", "gather_observations", "plausible_hands",
            "reconstruct", "reconstruct_session"]
