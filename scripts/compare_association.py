@@ -21,7 +21,7 @@ from pathlib import Path
 import pandas as pd
 
 from hands3d.association import AssociationParams
-from hands3d.comparison import compare_associations, load_config, sessions_with_results
+from hands3d.comparison import add_config_arguments, compare_associations, load_config, sessions_with_results
 from hands3d.reconstruction import FilterParams, TriangulationParams
 
 REPO = Path(__file__).resolve().parents[1]
@@ -29,9 +29,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--configfile", nargs="+", default=[str(REPO / "config" / "config.yaml")],
-                        help="config file(s), merged in order as snakemake --configfile does")
-    parser.add_argument("--sessions", nargs="*", help="sessions to compare (default: all with ground truth)")
+    add_config_arguments(parser, REPO / "config" / "config.yaml")
     parser.add_argument("--no-filters", action="store_true",
                         help="switch off the reprojection-error and plausibility filters (completeness stays): "
                              "measures the association alone, as the thesis' pipeline had no such filters")

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from hands3d.comparison import COMPARISON_STEPS, TARGETS, compare_reconstructions, load_config, sessions_with_results
+from hands3d.comparison import (COMPARISON_STEPS, TARGETS, add_config_arguments, compare_reconstructions, load_config,
+                                sessions_with_results)
 from hands3d.reconstruction import SECTIONS
 from hands3d.tables import read_table
 
@@ -30,9 +31,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--configfile", nargs="+", default=[str(REPO / "config" / "config.yaml")],
-                        help="config file(s), merged in order as snakemake --configfile does")
-    parser.add_argument("--sessions", nargs="*", help="sessions to compare (default: all with ground truth)")
+    add_config_arguments(parser, REPO / "config" / "config.yaml")
     parser.add_argument("--steps", action="store_true", help="also reconstruct with each step added in turn")
     args = parser.parse_args()
     config = load_config(*args.configfile)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from hands3d.comparison import load_config, sessions_with_results
+from hands3d.comparison import add_config_arguments, load_config, sessions_with_results
 from hands3d.evaluation import mono_errors
 from hands3d.reconstruction import (BoneParams, FilterParams, MonoParams, TriangulationParams,
                                     reconstruct_session)
@@ -32,9 +32,7 @@ BINS = [0, 2, 4, 8, 12, 1000]
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--configfile", nargs="+", default=[str(REPO / "config" / "config.yaml")],
-                        help="config file(s), merged in order as snakemake --configfile does")
-    parser.add_argument("--sessions", nargs="*", help="sessions (default: all with ground truth)")
+    add_config_arguments(parser, REPO / "config" / "config.yaml")
     args = parser.parse_args()
     config = load_config(*args.configfile)
     mono = MonoParams.from_dict({**config["mono"], "max_frames_from_stereo": 1000, "max_prior_sigmas": None})

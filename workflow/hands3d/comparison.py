@@ -8,6 +8,8 @@ on the same tracks. Used by scripts/compare_association.py and scripts/compare_r
 
 from __future__ import annotations
 
+import argparse
+
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -52,6 +54,13 @@ def load_config(*paths: str | Path) -> dict[str, Any]:
         _merge(config, yaml.safe_load(Path(path).read_text()) or {})
     validate(config, str(SCHEMA))
     return config
+
+
+def add_config_arguments(parser: argparse.ArgumentParser, default_config: str | Path) -> None:
+    """The --configfile (one or more, merged by :func:`load_config`) and --sessions options of the analysis commands."""
+    parser.add_argument("--configfile", nargs="+", default=[str(default_config)],
+                        help="config file(s), merged in order as snakemake --configfile does")
+    parser.add_argument("--sessions", nargs="*", help="sessions (default: every session of the sheet with ground truth)")
 
 
 def _merge(base: dict[str, Any], update: Mapping[str, Any]) -> None:
