@@ -94,22 +94,51 @@ class SceneRig:
         return np.asarray(points) @ self.scene_R.T + self.scene_T
 
 
-def make_rig(names: tuple[str, ...]) -> SceneRig:
-    """Cameras named ``names`` around the table (first = world frame), 1280x720, barrel lenses."""
-    if not 1 <= len(names) <= len(CAMERA_AZIMUTHS_DEG):
-        raise ValueError(f"the demo scene has 1 to {len(CAMERA_AZIMUTHS_DEG)} cameras, got {list(names)}")
+@dataclass(frozen=True)
+class CameraPlacement:
+    """Where one camera stands and its lens, scene frame.
+
+    azimuth_deg: direction of the camera position seen from ``look_at_mm`` (from +X towards +Y);
+    elevation_deg: above the horizontal; distance_mm: to ``look_at_mm`` (3,);
+    lens: (fx, fy, cx, cy, k1, k2, p1, p2, k3) for a 1280x720 image.
+    """
+
+    azimuth_deg: float
+    elevation_deg: float
+    distance_mm: float
+    look_at_mm: tuple[float, float, float]
+    lens: tuple[float, ...]
+
+    def position_mm(self) -> np.ndarray:
+        """(3,) camera centre, scene frame."""
+        el, az = np.radians(self.elevation_deg), np.radians(self.azimuth_deg)
+        return np.asarray(self.look_at_mm) + self.distance_mm * np.array(
+            [np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+
+
+#: the fixed UDIVA-like rig of the demo sessions
+DEFAULT_PLACEMENTS: tuple[CameraPlacement, ...] = tuple(
+    CameraPlacement(az, CAMERA_ELEVATION_DEG, CAMERA_DISTANCE_MM, tuple(LOOK_AT), lens)
+    for az, lens in zip(CAMERA_AZIMUTHS_DEG, LENSES))
+
+
+def make_rig(names: tuple[str, ...], placements: tuple[CameraPlacement, ...] | None = None) -> SceneRig:
+    """Cameras named ``names`` around the table (first = world frame), 1280x720, barrel lenses.
+
+    placements: one per camera at least (the first ``len(names)`` are used); None for the demo rig.
+    """
+    placements = DEFAULT_PLACEMENTS if placements is None else tuple(placements)
+    if not 1 <= len(names) <= len(placements):
+        raise ValueError(f"the scene has 1 to {len(placements)} cameras, got {list(names)}")
     if len(set(names)) != len(names):
         raise ValueError(f"camera names must be unique, got {list(names)}")
-    el = np.radians(CAMERA_ELEVATION_DEG)
     poses = []
-    for az_deg in CAMERA_AZIMUTHS_DEG[: len(names)]:
-        az = np.radians(az_deg)
-        pos = LOOK_AT + CAMERA_DISTANCE_MM * np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-        poses.append(look_at(pos, LOOK_AT))
+    for place in placements[: len(names)]:
+        poses.append(look_at(place.position_mm(), np.asarray(place.look_at_mm, dtype=np.float64)))
     R1, T1 = poses[0]
     cameras = []
-    for name, (Rs, Ts), lens in zip(names, poses, LENSES):
-        fx, fy, cx, cy, *dist = lens
+    for name, (Rs, Ts), place in zip(names, poses, placements):
+        fx, fy, cx, cy, *dist = place.lens
         K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
         R = Rs @ R1.T            # world (cam1) -> camera
         T = Ts - R @ T1
@@ -132,6 +161,9 @@ class Appearance:
     table: np.ndarray
     walls: tuple[np.ndarray, np.ndarray]
     floor: np.ndarray
+    #: per person: short sleeves (bare forearms) and the thickness of the arms relative to an adult's
+    short_sleeves: tuple[bool, bool] = (False, False)
+    arm_scale: tuple[float, float] = (1.0, 1.0)
 
 
 def make_appearance(rng: np.random.Generator) -> Appearance:
@@ -197,10 +229,11 @@ _GESTURE_NAMES = tuple(_GESTURES)
 _GESTURE_WEIGHTS = np.array([0.28, 0.28, 0.14, 0.12, 0.08, 0.10])
 
 
-def _gesture_track(rng: np.random.Generator, n_frames: int, fps: float
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _gesture_track(rng: np.random.Generator, n_frames: int, fps: float,
+                   period_s: tuple[float, float] = (1.0, 2.4)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Finger articulation over time: a random gesture sequence with smooth transitions.
 
+    period_s: range of the time between two gesture changes (s).
     Returns flexion (F, 5, 3) rad, abduction (F, 5) rad, opposition (F,).
     """
     t_s = np.arange(n_frames) / fps
@@ -210,7 +243,7 @@ def _gesture_track(rng: np.random.Generator, n_frames: int, fps: float
     while tk <= total + 3.0:
         keys_t.append(tk)
         keys_g.append(rng.choice(len(_GESTURE_NAMES), p=_GESTURE_WEIGHTS))
-        tk += rng.uniform(1.0, 2.4)
+        tk += rng.uniform(*period_s)
     keys_t = np.asarray(keys_t)
     flex = np.stack([_GESTURES[_GESTURE_NAMES[g]][0] for g in keys_g])
     abd = np.stack([_GESTURES[_GESTURE_NAMES[g]][1] for g in keys_g])
@@ -253,10 +286,63 @@ class SceneMotion:
     n_frames: int
     fps: float
     hands: dict[tuple[int, str], HandMotion]
-    torso_mm: np.ndarray  # (2, 3) torso (chest) centre of each person (static)
+    torso_mm: np.ndarray  # (2, 3) torso (chest) centre of each person (at rest)
+    #: (2, F, 3) displacement of each person's chest when leaning in; None if nobody leans
+    lean_mm: np.ndarray | None = None
 
     def hand(self, person: int, side: str) -> HandMotion:
         return self.hands[(person, side)]
+
+    def leaning(self) -> tuple[int, ...]:
+        """The persons who lean at some frame (their torsos move; the others' are static)."""
+        if self.lean_mm is None:
+            return ()
+        return tuple(p for p in (0, 1) if np.any(self.lean_mm[p] != 0))
+
+
+@dataclass(frozen=True)
+class Event:
+    """One event of a scenario over frames [start, stop) of the session.
+
+    kind: "handover", "touch", "hidden", "leave" or "lean". person, side: the acting hand (side None for
+    "lean", which moves the whole person). camera: index of the camera (0 = first) in whose image the
+    hands come close ("handover", "touch") or where the hand is invisible ("hidden"); None otherwise.
+    The partner hand of "handover" and "touch" is the other person's hand facing the acting one
+    (``partner_of``).
+    """
+
+    kind: str
+    start: int
+    stop: int
+    person: int
+    side: str | None = None
+    camera: int | None = None
+
+
+EVENT_KINDS: tuple[str, ...] = ("handover", "touch", "hidden", "leave", "lean")
+
+
+def partner_of(person: int, side: str) -> tuple[int, str]:
+    """The other person's hand across the table from (person, side): person 0 Right faces person 1 Left."""
+    return 1 - person, "Left" if side == "Right" else "Right"
+
+
+@dataclass(frozen=True)
+class MotionStyle:
+    """How the hands move; one entry per hand in ``HAND_KEYS`` order. The defaults are the demo's.
+
+    roll_deg, pitch_deg, yaw_deg: amplitude of the smooth random wrist rotations;
+    gesture_period_s: (low, high) time between two gesture changes; hand_scale: size of each hand
+    (None: drawn around an adult's, as in the demo); lean_mm: per person, how far a "lean" event
+    moves the chest and both hands towards the table centre.
+    """
+
+    roll_deg: tuple[float, ...] = (22.0,) * 4
+    pitch_deg: tuple[float, ...] = (14.0,) * 4
+    yaw_deg: tuple[float, ...] = (14.0,) * 4
+    gesture_period_s: tuple[tuple[float, float], ...] = ((1.0, 2.4),) * 4
+    hand_scale: tuple[float, ...] | None = None
+    lean_mm: tuple[float, float] = (200.0, 200.0)
 
 
 def _facing(person: int) -> float:
@@ -271,14 +357,23 @@ def _anchor(person: int, side: str) -> np.ndarray:
     return np.array([-fx * HAND_ANCHOR_X_MM, fx * lateral * HAND_ANCHOR_Y_MM, HAND_ANCHOR_Z_MM])
 
 
-def make_motion(rng: np.random.Generator, n_frames: int, fps: float) -> SceneMotion:
-    """Smooth, seed-determined motion of both persons' hands with the scripted events."""
+def make_motion(rng: np.random.Generator, n_frames: int, fps: float, events: tuple[Event, ...] | None = None,
+                style: MotionStyle | None = None, camera_centres_mm: np.ndarray | None = None) -> SceneMotion:
+    """Smooth, seed-determined motion of both persons' hands.
+
+    events: None for the demo's scripted events (``EVENTS``), else a scenario's events (``Event``);
+    style: how the hands move (None: the demo's); camera_centres_mm: (C, 3) scene-frame camera centres,
+    needed by events that bring hands together in one camera's image.
+    """
     if n_frames < 1:
         raise ValueError(f"n_frames must be >= 1, got {n_frames}")
+    style = MotionStyle() if style is None else style
     t_s = np.arange(n_frames) / fps
     tau = np.arange(n_frames) / max(n_frames - 1, 1)  # session fraction 0..1
-    jitter_events = {k: (a + rng.uniform(-0.01, 0.01), b + rng.uniform(-0.01, 0.01)) for k, (a, b) in EVENTS.items()}
-    w = {k: _smooth_window(tau, a, b) for k, (a, b) in jitter_events.items()}
+    if events is None:
+        jitter_events = {k: (a + rng.uniform(-0.01, 0.01), b + rng.uniform(-0.01, 0.01))
+                         for k, (a, b) in EVENTS.items()}
+        w = {k: _smooth_window(tau, a, b) for k, (a, b) in jitter_events.items()}
 
     # torsos are static (rendered once into the background)
     torso = np.zeros((2, 3))
@@ -286,17 +381,19 @@ def make_motion(rng: np.random.Generator, n_frames: int, fps: float) -> SceneMot
         torso[p] = np.array([-_facing(p) * PERSON_X_MM, rng.uniform(-20, 20), 300.0])
 
     hands = {}
-    for person, side in HAND_KEYS:
+    for i, (person, side) in enumerate(HAND_KEYS):
         anchor = _anchor(person, side)
         wrist = np.empty((n_frames, 3))
         wrist[:, 0] = anchor[0] + _sum_of_sines(rng, t_s, 45.0)
         wrist[:, 1] = anchor[1] + _sum_of_sines(rng, t_s, 35.0)
         wrist[:, 2] = anchor[2] + _sum_of_sines(rng, t_s, 28.0)
-        roll = np.radians(rng.uniform(-12, 12)) + np.radians(_sum_of_sines(rng, t_s, 22.0))
-        pitch = np.radians(_sum_of_sines(rng, t_s, 14.0))
-        yaw = np.radians(_sum_of_sines(rng, t_s, 14.0))
-        flex, abd, opp = _gesture_track(rng, n_frames, fps)
+        roll = np.radians(rng.uniform(-12, 12)) + np.radians(_sum_of_sines(rng, t_s, style.roll_deg[i]))
+        pitch = np.radians(_sum_of_sines(rng, t_s, style.pitch_deg[i]))
+        yaw = np.radians(_sum_of_sines(rng, t_s, style.yaw_deg[i]))
+        flex, abd, opp = _gesture_track(rng, n_frames, fps, style.gesture_period_s[i])
         scale = rng.uniform(0.94, 1.02)
+        if style.hand_scale is not None:
+            scale = style.hand_scale[i]
         hands[(person, side)] = dict(wrist=wrist, roll=roll, pitch=pitch, yaw=yaw, flex=flex, abd=abd, opp=opp,
                                      scale=scale)
 
@@ -306,6 +403,44 @@ def make_motion(rng: np.random.Generator, n_frames: int, fps: float) -> SceneMot
         wgt = weight.reshape((-1,) + (1,) * (h[name].ndim - 1))
         h[name] = (1 - wgt) * h[name] + wgt * target
 
+    lean = None
+    if events is None:
+        _scripted_events(blend, w)
+    else:
+        lean = _scenario_events(blend, hands, events, n_frames, style, camera_centres_mm)
+
+    out = {}
+    for (person, side), h in hands.items():
+        fx = _facing(person)
+        lateral = -1.0 if side == "Right" else 1.0
+        shoulder = np.broadcast_to(torso[person] + np.array([0.0, fx * lateral * 185.0, 90.0]), (n_frames, 3))
+        if lean is not None:
+            shoulder = shoulder + lean[person]
+        # elbow: 250 mm from the wrist towards a point below and outside the shoulder
+        elbow_target = shoulder + np.array([fx * 60.0, fx * lateral * 60.0, -260.0])
+        to_elbow = elbow_target - h["wrist"]
+        to_elbow /= np.linalg.norm(to_elbow, axis=-1, keepdims=True)
+        elbow = h["wrist"] + 250.0 * to_elbow
+        forward = -to_elbow
+        # palm-down base frame: e2 along the forearm, e3 (palm normal) as close to -Z as possible
+        down = np.array([0.0, 0.0, -1.0])
+        e3 = down - np.sum(down * forward, axis=-1, keepdims=True) * forward
+        e3 /= np.linalg.norm(e3, axis=-1, keepdims=True)
+        e1 = np.cross(forward, e3)
+        base = np.stack([e1, forward, e3], axis=-1)  # columns
+        sgn = 1.0 if side == "Right" else -1.0  # mirror the sense of roll and yaw for the left hand
+        Rroll = rotation_about(np.broadcast_to([0.0, 1.0, 0.0], (n_frames, 3)), sgn * h["roll"])
+        Rpitch = rotation_about(np.broadcast_to([1.0, 0.0, 0.0], (n_frames, 3)), h["pitch"])
+        Ryaw = rotation_about(np.broadcast_to([0.0, 0.0, 1.0], (n_frames, 3)), sgn * h["yaw"])
+        R = base @ Rroll @ Rpitch @ Ryaw
+        pose = HandPose(wrist_mm=h["wrist"], R=R, flexion_rad=h["flex"], abduction_rad=h["abd"],
+                        opposition=np.clip(h["opp"], 0, 1))
+        out[(person, side)] = HandMotion(person, side, HandShape(float(h["scale"])), pose, elbow, shoulder)
+    return SceneMotion(n_frames, fps, out, torso, lean)
+
+
+def _scripted_events(blend, w: dict[str, np.ndarray]) -> None:
+    """The demo's fixed events (``EVENTS``); ``w`` holds each event's weight (F,) over the session."""
     # reach / handover: person 0 Right, palm up, to the partner's side; partner's Left comes over it
     wr = w["reach"]
     blend((0, "Right"), "wrist", np.array([70.0, -150.0, 135.0]), wr)
@@ -329,32 +464,81 @@ def make_motion(rng: np.random.Generator, n_frames: int, fps: float) -> SceneMot
     blend((0, "Left"), "wrist", np.array([-250.0, -110.0, 240.0]), w["cross"])
     blend((0, "Right"), "wrist", np.array([-240.0, 120.0, 140.0]), w["cross"])
 
-    out = {}
-    for (person, side), h in hands.items():
-        fx = _facing(person)
-        lateral = -1.0 if side == "Right" else 1.0
-        shoulder = np.broadcast_to(torso[person] + np.array([0.0, fx * lateral * 185.0, 90.0]), (n_frames, 3))
-        # elbow: 250 mm from the wrist towards a point below and outside the shoulder
-        elbow_target = shoulder + np.array([fx * 60.0, fx * lateral * 60.0, -260.0])
-        to_elbow = elbow_target - h["wrist"]
-        to_elbow /= np.linalg.norm(to_elbow, axis=-1, keepdims=True)
-        elbow = h["wrist"] + 250.0 * to_elbow
-        forward = -to_elbow
-        # palm-down base frame: e2 along the forearm, e3 (palm normal) as close to -Z as possible
-        down = np.array([0.0, 0.0, -1.0])
-        e3 = down - np.sum(down * forward, axis=-1, keepdims=True) * forward
-        e3 /= np.linalg.norm(e3, axis=-1, keepdims=True)
-        e1 = np.cross(forward, e3)
-        base = np.stack([e1, forward, e3], axis=-1)  # columns
-        sgn = 1.0 if side == "Right" else -1.0  # mirror the sense of roll and yaw for the left hand
-        Rroll = rotation_about(np.broadcast_to([0.0, 1.0, 0.0], (n_frames, 3)), sgn * h["roll"])
-        Rpitch = rotation_about(np.broadcast_to([1.0, 0.0, 0.0], (n_frames, 3)), h["pitch"])
-        Ryaw = rotation_about(np.broadcast_to([0.0, 0.0, 1.0], (n_frames, 3)), sgn * h["yaw"])
-        R = base @ Rroll @ Rpitch @ Ryaw
-        pose = HandPose(wrist_mm=h["wrist"], R=R, flexion_rad=h["flex"], abduction_rad=h["abd"],
-                        opposition=np.clip(h["opp"], 0, 1))
-        out[(person, side)] = HandMotion(person, side, HandShape(float(h["scale"])), pose, elbow, shoulder)
-    return SceneMotion(n_frames, fps, out, torso)
+
+#: a hand kept under the table: first out past the table edge and down, then in under the top
+_UNDER_EDGE_MM = (590.0, -130.0)
+_UNDER_TABLE_MM = (360.0, -270.0)
+#: 3D gap between the two wrists of a handover / a touch, along the camera's line of sight
+HANDOVER_GAP_MM = 90.0
+TOUCH_GAP_MM = 50.0
+
+
+def _line_of_sight(camera_centres_mm: np.ndarray | None, camera: int | None, point: np.ndarray) -> np.ndarray:
+    """(3,) unit direction from the camera centre to ``point`` (scene frame)."""
+    if camera_centres_mm is None or camera is None or not 0 <= camera < len(camera_centres_mm):
+        raise ValueError(f"event in camera {camera}: the scene's camera centres are needed "
+                         f"(got {None if camera_centres_mm is None else len(camera_centres_mm)} cameras)")
+    v = point - np.asarray(camera_centres_mm[camera], dtype=np.float64)
+    return v / np.linalg.norm(v)
+
+
+def _scenario_events(blend, hands: dict, events: tuple[Event, ...], n_frames: int, style: MotionStyle,
+                     camera_centres_mm: np.ndarray | None) -> np.ndarray:
+    """Apply a scenario's events to the hands' motion channels; returns the chest displacement (2, F, 3).
+
+    handover: the acting hand reaches across, palm up, to the partner's side; the partner's hand comes
+    over it. At the peak both wrists lie on one line of sight of ``camera``, ``HANDOVER_GAP_MM`` apart.
+    touch: the two hands meet near the table centre, palms ``TOUCH_GAP_MM`` apart along that camera's line
+    of sight, so one covers the other there. leave: the hand goes past the table edge and under the
+    table top, then comes back. lean: the chest and both hands move ``style.lean_mm`` towards the table
+    centre. hidden: no motion (the renderer leaves the hand out of that camera's image).
+    """
+    frames = np.arange(n_frames, dtype=np.float64)
+    lean = np.zeros((2, n_frames, 3))
+    for ev in events:
+        if ev.kind not in EVENT_KINDS:
+            raise ValueError(f"unknown event kind {ev.kind!r}; expected one of {EVENT_KINDS}")
+        if ev.kind == "hidden":
+            continue
+        stop = ev.stop - 1  # last frame of the event
+        weight = _smooth_window(frames, ev.start, stop)
+        if ev.kind == "lean":
+            lean[ev.person] += weight[:, None] * np.array([_facing(ev.person) * style.lean_mm[ev.person], 0.0, -25.0])
+            continue
+        key = (ev.person, ev.side)
+        fx = _facing(ev.person)
+        if ev.kind == "leave":
+            out_x, out_z = _UNDER_EDGE_MM
+            in_x, in_z = _UNDER_TABLE_MM
+            y = 1.3 * _anchor(*key)[1]
+            blend(key, "wrist", np.array([-fx * out_x, y, out_z]), _smooth_window(frames, ev.start, stop, 0.25))
+            quarter = 0.25 * (stop - ev.start)
+            blend(key, "wrist", np.array([-fx * in_x, y, in_z]),
+                  _smooth_window(frames, ev.start + quarter, stop - quarter))
+            blend(key, "pitch", np.radians(-15.0), weight)
+            continue
+        partner = partner_of(*key)
+        y = _anchor(*partner)[1]
+        x_axis = np.array([fx, 0.0, 0.0])
+        if ev.kind == "handover":
+            meet = np.array([fx * 110.0, 0.85 * y, 175.0])
+            v = _line_of_sight(camera_centres_mm, ev.camera, meet)
+            blend(key, "wrist", meet + 0.5 * HANDOVER_GAP_MM * v, weight)
+            blend(key, "roll", np.radians(150.0), weight)
+            blend(key, "pitch", np.radians(8.0), weight)
+            blend(partner, "wrist", meet - 0.5 * HANDOVER_GAP_MM * v, weight)
+            blend(partner, "roll", np.radians(-5.0), weight)
+        else:  # touch: palm centres (about 55 mm ahead of the wrists) meet
+            meet = np.array([0.0, 0.6 * y, 165.0])
+            v = _line_of_sight(camera_centres_mm, ev.camera, meet)
+            blend(key, "wrist", meet - 55.0 * x_axis + 0.5 * TOUCH_GAP_MM * v, weight)
+            blend(partner, "wrist", meet + 55.0 * x_axis - 0.5 * TOUCH_GAP_MM * v, weight)
+            for hand in (key, partner):
+                for angle in ("roll", "pitch", "yaw"):
+                    blend(hand, angle, 0.0, weight)
+    for (person, _), h in hands.items():
+        h["wrist"] = h["wrist"] + lean[person]
+    return lean
 
 
 # ----------------------------------------------------------------------------------------------
@@ -440,22 +624,27 @@ def arm_solids(motion: SceneMotion, frame: int, appearance: Appearance) -> "Soli
         cuff = wrist - R[:, 1] * 45.0 * hand.shape.scale
         elbow = hand.elbow_mm[frame]
         shoulder = hand.shoulder_mm[frame]
-        solids.add_cones(cuff, elbow, 34.0, 46.0, cloth)
-        solids.add_cones(elbow, shoulder, 46.0, 56.0, cloth)
+        k = appearance.arm_scale[person]
+        forearm = np.append(appearance.skin[person], 0.06) if appearance.short_sleeves[person] else cloth
+        solids.add_cones(cuff, elbow, 34.0 * k, 46.0 * k, forearm)
+        solids.add_cones(elbow, shoulder, 46.0 * k, 56.0 * k, cloth)
     return solids
 
 
-def torso_solids(motion: SceneMotion, appearance: Appearance) -> "Solids":
-    """Static torsos and heads of both persons (scene frame)."""
+def torso_solids(motion: SceneMotion, appearance: Appearance, persons: tuple[int, ...] = (0, 1),
+                 frame: int | None = None) -> "Solids":
+    """Torsos and heads of ``persons`` (scene frame), at rest or, with ``frame``, leaning as at that frame
+    (the hips stay, the chest, shoulders and head move)."""
     from hands3d.synthetic.render import Solids
 
     solids = Solids()
-    for person in (0, 1):
+    for person in persons:
         cloth = np.append(appearance.cloth[person], 0.02)
         skin = np.append(appearance.skin[person], 0.06)
-        c = motion.torso_mm[person]
+        base = motion.torso_mm[person]
+        c = base if frame is None or motion.lean_mm is None else base + motion.lean_mm[person, frame]
         for dy in (-75.0, 75.0):
-            solids.add_cones(c + [0.0, dy, -380.0], c + [0.0, dy, 60.0], 125.0, 125.0, cloth)
+            solids.add_cones(base + [0.0, dy, -380.0], c + [0.0, dy, 60.0], 125.0, 125.0, cloth)
         solids.add_cones(c + [0.0, 0.0, 60.0], c + [0.0, 0.0, 120.0], 150.0, 60.0, cloth)
         solids.add_spheres(c + [0.0, 0.0, 330.0], 95.0, skin)
     return solids

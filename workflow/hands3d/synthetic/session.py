@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from contextlib import ExitStack
 from pathlib import Path
-from typing import Iterator, Sequence
+from typing import TYPE_CHECKING, Iterator, Sequence
 
 import cv2
 import numpy as np
@@ -30,6 +31,9 @@ from hands3d.synthetic.scene import (
     render_room,
     torso_solids,
 )
+
+if TYPE_CHECKING:
+    from hands3d.synthetic.scenario import Scenario
 
 log = logging.getLogger(__name__)
 
@@ -67,16 +71,30 @@ def ground_truth_table(motion: SceneMotion, rig: SceneRig) -> pd.DataFrame:
 
 
 class SessionRenderer:
-    """Renders the frames of one synthetic session, camera by camera (deterministic from the seed)."""
+    """Renders the frames of one synthetic session, camera by camera (deterministic from the seed).
 
-    def __init__(self, n_frames: int, seed: int, cameras: Sequence[str] = ("FC1", "FC2"), fps: float = 25.0):
+    scenario: None for the demo scene (fixed rig and scripted events), else a ``Scenario`` (rig, events,
+    motion style and appearance; its ``n_frames`` must match). The seed still drives the smooth random motion,
+    colours and noise.
+    """
+
+    def __init__(self, n_frames: int, seed: int, cameras: Sequence[str] = ("FC1", "FC2"), fps: float = 25.0,
+                 scenario: "Scenario | None" = None):
         if n_frames < 1:
             raise ValueError(f"n_frames must be >= 1, got {n_frames}")
+        if scenario is not None and scenario.n_frames != n_frames:
+            raise ValueError(f"scenario of seed {scenario.seed} has {scenario.n_frames} frames, asked for {n_frames}")
         self.seed = int(seed)
+        self.scenario = scenario
         rng = np.random.default_rng(self.seed)
-        self.rig = make_rig(tuple(cameras))
+        self.rig = make_rig(tuple(cameras), None if scenario is None else scenario.cameras)
         self.appearance: Appearance = make_appearance(rng)
-        self.motion = make_motion(rng, n_frames, fps)
+        if scenario is None:
+            self.motion = make_motion(rng, n_frames, fps)
+        else:
+            self.appearance = scenario.dress(self.appearance)
+            centres = np.stack([-R.T @ T for R, T in self.rig.scene_cameras])
+            self.motion = make_motion(rng, n_frames, fps, scenario.events, scenario.motion_style(fps), centres)
         self.joints = scene_joints(self.motion)
 
     @property
@@ -87,10 +105,19 @@ class SessionRenderer:
         """Sleeved arms at ``frame``, scene frame (rendered at half resolution)."""
         return arm_solids(self.motion, frame, self.appearance)
 
-    def solids(self, frame: int) -> Solids:
-        """The hands at ``frame``, scene frame."""
+    def hidden_hands(self, camera_index: int) -> set[tuple[int, str]]:
+        """The hands the scenario leaves out of this camera's images (their ground truth is unchanged)."""
+        if self.scenario is None:
+            return set()
+        return self.scenario.hidden_hands(camera_index)
+
+    def solids(self, frame: int, camera_index: int | None = None) -> Solids:
+        """The hands at ``frame``, scene frame (without those hidden from camera ``camera_index``)."""
         solids = Solids()
+        hidden = set() if camera_index is None else self.hidden_hands(camera_index)
         for (person, side), hand in self.motion.hands.items():
+            if (person, side) in hidden:
+                continue
             hs = hand_solids(hand.shape, self.joints[(person, side)][frame], hand.pose.R[frame], side)
             tone = self.appearance.skin[person]
             skin = np.append(tone, 0.07)
@@ -110,29 +137,38 @@ class SessionRenderer:
         colour, depth = render_room(warp.rays, R, T, self.appearance, rng)
         light = R @ (LIGHT_SCENE / np.linalg.norm(LIGHT_SCENE))
         raster = Rasterizer(warp, colour, depth, Lighting(to_light=light))
-        raster.add_static(torso_solids(self.motion, self.appearance).transformed(R, T))
+        leaning = self.motion.leaning()
+        still = tuple(p for p in (0, 1) if p not in leaning)
+        raster.add_static(torso_solids(self.motion, self.appearance, still).transformed(R, T))
         w, h = camera.image_size
         pad = 64
         noise_field = np.clip(np.round(rng.normal(0.0, NOISE_SIGMA, (h + pad, w + pad, 3))), -8, 8).astype(np.int16)
         for frame in range(self.motion.n_frames):
-            canvas = raster.render(self.solids(frame).transformed(R, T), self.arm_solids(frame).transformed(R, T))
+            coarse = self.arm_solids(frame)
+            if leaning:  # a leaning torso moves: drawn every frame with the sleeves
+                body = torso_solids(self.motion, self.appearance, leaning, frame)
+                for kind, columns in body.columns.items():
+                    for name, values in columns.items():
+                        coarse.columns[kind][name].extend(values)
+            canvas = raster.render(self.solids(frame, camera_index).transformed(R, T), coarse.transformed(R, T))
             oy, ox = rng.integers(0, pad, 2)
             yield raster.finish(canvas, noise_field[oy:oy + h, ox:ox + w])
 
 
 def synthesize_session(out_dir: str | Path, *, n_frames: int, seed: int, cameras: Sequence[str] = ("FC1", "FC2"),
-                       fps: float = 25.0) -> None:
+                       fps: float = 25.0, scenario: "Scenario | None" = None) -> None:
     """Render a synthetic two-person session into ``out_dir``.
 
     Writes ``{camera}.mp4`` (1280x720, ``fps``, mp4v), ``{camera}.yaml`` (OpenCV calibration,
     world = first camera's frame, mm) and ``ground_truth.parquet`` (frame, person, side, landmark,
-    X, Y, Z mm). Every file is written under a temporary name and renamed at the end.
-    Deterministic from ``seed``.
+    X, Y, Z mm). With a ``scenario`` also ``scenario.json`` (``Scenario.to_json``), which the ground
+    truth's metadata repeats under ``scenario`` (a JSON string). Every file is written under a temporary
+    name and renamed at the end. Deterministic from ``seed`` (and the scenario).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     cameras = tuple(str(c) for c in cameras)
-    renderer = SessionRenderer(n_frames, seed, cameras, fps)
+    renderer = SessionRenderer(n_frames, seed, cameras, fps, scenario)
     # every output under a temporary name, all renamed when the last is written, all removed on failure
     with ExitStack() as outputs:
         for index, camera in enumerate(renderer.cameras):
@@ -155,8 +191,13 @@ def synthesize_session(out_dir: str | Path, *, n_frames: int, seed: int, cameras
                      n_frames / max(elapsed, 1e-9))
             write_opencv_yaml(outputs.enter_context(atomic_output(out_dir / f"{camera.name}.yaml")), camera)
         gt = ground_truth_table(renderer.motion, renderer.rig)
+        metadata = {"world_frame": f"camera {cameras[0]} (mm)", "cameras": list(cameras),
+                    "seed": int(seed), "n_frames": int(n_frames), "fps": float(fps),
+                    "generator": f"hands3d.synthetic v{GENERATOR_VERSION}"}
+        if scenario is not None:
+            text = json.dumps(scenario.to_json(), indent=1)
+            metadata["scenario"] = text
+            outputs.enter_context(atomic_output(out_dir / "scenario.json")).write_text(text + "\n")
         write_table(gt, outputs.enter_context(atomic_output(out_dir / "ground_truth.parquet")), "ground_truth",
-                    metadata={"world_frame": f"camera {cameras[0]} (mm)", "cameras": list(cameras),
-                              "seed": int(seed), "n_frames": int(n_frames), "fps": float(fps),
-                              "generator": f"hands3d.synthetic v{GENERATOR_VERSION}"})
+                    metadata=metadata)
     log.info("session %s: %d frames, cameras %s, seed %d", out_dir, n_frames, ", ".join(cameras), seed)
