@@ -52,7 +52,7 @@ HAND_SCALE_RANGE = (0.75, 1.2)
 GESTURE_PERIOD_RANGE_FRAMES = (15.0, 200.0)
 LEAN_RANGE_MM = (150.0, 250.0)
 #: event durations (frames, inclusive range) and how many of each kind a scenario has (0..max)
-DURATIONS_FRAMES = {"handover": (18, 30), "touch": (25, 80), "leave": (40, 100), "lean": (40, 120)}
+DURATIONS_FRAMES = {"handover": (20, 32), "touch": (25, 80), "leave": (50, 110), "lean": (40, 120)}
 MAX_COUNT = {"handover": 2, "touch": 2, "hidden": 2, "leave": 2, "lean": 1}
 #: skin tones from light to dark (RGB)
 SKIN_RGB = ((255, 224, 196), (241, 194, 167), (224, 172, 138), (198, 134, 98), (160, 100, 70), (111, 72, 50),

@@ -240,7 +240,7 @@ def _gesture_track(rng: np.random.Generator, n_frames: int, fps: float,
     total = t_s[-1] if n_frames > 1 else 0.0
     keys_t, keys_g = [], []
     tk = -rng.uniform(0.0, 1.5)
-    while tk <= total + 3.0:
+    while tk <= total + 3.0 or len(keys_t) < 2:  # two keys at least, for slow gestures in short sessions
         keys_t.append(tk)
         keys_g.append(rng.choice(len(_GESTURE_NAMES), p=_GESTURE_WEIGHTS))
         tk += rng.uniform(*period_s)
@@ -467,7 +467,11 @@ def _scripted_events(blend, w: dict[str, np.ndarray]) -> None:
 
 #: a hand kept under the table: first out past the table edge and down, then in under the top
 _UNDER_EDGE_MM = (590.0, -130.0)
-_UNDER_TABLE_MM = (360.0, -270.0)
+_UNDER_PITCH_DEG = -15.0
+#: where the hand may wait under the table, in order of preference: distance of the wrist from the table
+#: centre along X (on the person's side), fraction of the resting wrist's offset across the table, height (mm)
+_UNDER_TABLE_MM = tuple((x, y, z) for z in (-180.0, -150.0, -230.0) for x in (250.0, 320.0, 180.0)
+                        for y in (0.5, 0.0, 1.0))
 #: 3D gap between the two wrists of a handover / a touch, along the camera's line of sight
 HANDOVER_GAP_MM = 90.0
 TOUCH_GAP_MM = 50.0
@@ -482,6 +486,30 @@ def _line_of_sight(camera_centres_mm: np.ndarray | None, camera: int | None, poi
     return v / np.linalg.norm(v)
 
 
+def _under_table(person: int, side: str, camera_centres_mm: np.ndarray | None) -> np.ndarray:
+    """(3,) wrist position under the table that the table top hides best from every camera centre (C, 3).
+
+    The hand is approximated by points up to 190 mm ahead of the wrist (towards the table centre) and
+    130 mm below it; the first candidate of ``_UNDER_TABLE_MM`` with the fewest points seen past the
+    table's edges wins.
+    """
+    fx = _facing(person)
+    y0 = _anchor(person, side)[1]
+    candidates = np.array([[-fx * x, yf * y0, z] for x, yf, z in _UNDER_TABLE_MM])
+    if camera_centres_mm is None or len(camera_centres_mm) == 0:
+        return candidates[0]
+    ahead, across, down = np.meshgrid([0.0, 95.0, 190.0], [-50.0, 50.0], [0.0, -65.0, -130.0], indexing="ij")
+    offsets = np.stack([fx * ahead.ravel(), across.ravel(), down.ravel()], axis=-1)  # (P, 3)
+    pts = candidates[:, None, :] + offsets[None]  # (N, P, 3)
+    seen = np.zeros(len(candidates), dtype=int)
+    for c in np.asarray(camera_centres_mm, dtype=np.float64):
+        s = c[2] / (c[2] - pts[..., 2])  # where the line of sight crosses the table plane
+        cross = c[:2] + s[..., None] * (pts[..., :2] - c[:2])
+        covered = (np.abs(cross[..., 0]) < TABLE_HALF_MM[0]) & (np.abs(cross[..., 1]) < TABLE_HALF_MM[1])
+        seen += np.sum(~covered, axis=-1)
+    return candidates[int(np.argmin(seen))]
+
+
 def _scenario_events(blend, hands: dict, events: tuple[Event, ...], n_frames: int, style: MotionStyle,
                      camera_centres_mm: np.ndarray | None) -> np.ndarray:
     """Apply a scenario's events to the hands' motion channels; returns the chest displacement (2, F, 3).
@@ -490,8 +518,9 @@ def _scenario_events(blend, hands: dict, events: tuple[Event, ...], n_frames: in
     over it. At the peak both wrists lie on one line of sight of ``camera``, ``HANDOVER_GAP_MM`` apart.
     touch: the two hands meet near the table centre, palms ``TOUCH_GAP_MM`` apart along that camera's line
     of sight, so one covers the other there. leave: the hand goes past the table edge and under the
-    table top, then comes back. lean: the chest and both hands move ``style.lean_mm`` towards the table
-    centre. hidden: no motion (the renderer leaves the hand out of that camera's image).
+    table top (where the top hides it best from the cameras: ``_under_table``), then comes back.
+    lean: the chest and both hands move ``style.lean_mm`` towards the table centre. hidden: no motion
+    (the renderer leaves the hand out of that camera's image).
     """
     frames = np.arange(n_frames, dtype=np.float64)
     lean = np.zeros((2, n_frames, 3))
@@ -509,13 +538,11 @@ def _scenario_events(blend, hands: dict, events: tuple[Event, ...], n_frames: in
         fx = _facing(ev.person)
         if ev.kind == "leave":
             out_x, out_z = _UNDER_EDGE_MM
-            in_x, in_z = _UNDER_TABLE_MM
-            y = 1.3 * _anchor(*key)[1]
-            blend(key, "wrist", np.array([-fx * out_x, y, out_z]), _smooth_window(frames, ev.start, stop, 0.25))
+            under = _under_table(ev.person, ev.side, camera_centres_mm)
+            blend(key, "wrist", np.array([-fx * out_x, under[1], out_z]), _smooth_window(frames, ev.start, stop, 0.25))
             quarter = 0.25 * (stop - ev.start)
-            blend(key, "wrist", np.array([-fx * in_x, y, in_z]),
-                  _smooth_window(frames, ev.start + quarter, stop - quarter))
-            blend(key, "pitch", np.radians(-15.0), weight)
+            blend(key, "wrist", under, _smooth_window(frames, ev.start + quarter, stop - quarter))
+            blend(key, "pitch", np.radians(_UNDER_PITCH_DEG), weight)
             continue
         partner = partner_of(*key)
         y = _anchor(*partner)[1]
