@@ -49,6 +49,12 @@ def _motion(scenario: Scenario, cameras=("FC1", "FC2")):
     return rig, motion, scene_joints(motion)
 
 
+@pytest.fixture(scope="module")
+def motions(scenarios) -> dict[int, tuple]:
+    """seed -> (rig, motion, scene joints) of every scenario (FC1, FC2)."""
+    return {s.seed: _motion(s) for s in scenarios}
+
+
 def _peak(event) -> int:
     """A frame where the event's smooth window holds its full weight."""
     return (event.start + event.stop - 1) // 2
@@ -117,13 +123,13 @@ def test_every_event_kind_occurs_and_events_are_well_formed(scenarios):
 # ---------------------------------------------------------------------------------------- events
 
 
-def test_handover_close_in_one_camera_image_only(scenarios):
+def test_handover_close_in_one_camera_image_only(scenarios, motions):
     checked = 0
-    for s in scenarios[:60]:
+    for s in scenarios:
         handovers = [e for e in s.events if e.kind == "handover"]
         if not handovers:
             continue
-        rig, _, joints = _motion(s)
+        rig, _, joints = motions[s.seed]
         for e in handovers:
             f = _peak(e)
             a = rig.scene_to_world(joints[(e.person, e.side)][f, 0])
@@ -136,16 +142,16 @@ def test_handover_close_in_one_camera_image_only(scenarios):
             # the acting hand reached across the table centre
             assert -np.sign(joints[(e.person, e.side)][0, 0, 0]) * joints[(e.person, e.side)][f, 0, 0] > 50.0
             checked += 1
-    assert checked >= 20
+    assert checked >= 100
 
 
-def test_touch_overlaps_the_two_hands_in_its_camera(scenarios):
+def test_touch_overlaps_the_two_hands_in_its_camera(scenarios, motions):
     checked = 0
-    for s in scenarios[:60]:
+    for s in scenarios:
         touches = [e for e in s.events if e.kind == "touch"]
         if not touches:
             continue
-        rig, _, joints = _motion(s)
+        rig, _, joints = motions[s.seed]
         for e in touches:
             f = _peak(e)
             palms = [rig.scene_to_world(joints[k][f, [0, 5, 9, 13, 17]].mean(axis=0))
@@ -154,16 +160,16 @@ def test_touch_overlaps_the_two_hands_in_its_camera(scenarios):
             assert gap_px < 80.0, (s.seed, e)  # palm centres within a palm's width in the image
             assert np.linalg.norm(palms[0] - palms[1]) < 100.0  # touching in 3D
             checked += 1
-    assert checked >= 20
+    assert checked >= 100
 
 
-def test_leave_takes_the_hand_under_the_table_out_of_every_view(scenarios):
+def test_leave_takes_the_hand_under_the_table_out_of_every_view(scenarios, motions):
     leaves, unseen = 0, 0
     for s in scenarios:
         events = [e for e in s.events if e.kind == "leave"]
         if not events:
             continue
-        rig, _, joints = _motion(s)
+        rig, _, joints = motions[s.seed]
         for e in events:
             hand = joints[(e.person, e.side)]
             f = _peak(e)
@@ -174,6 +180,20 @@ def test_leave_takes_the_hand_under_the_table_out_of_every_view(scenarios):
     # the table top hides the whole hand from both cameras in nearly every rig (a far, low camera behind a
     # person can look under the table's edge: the person's body, which would block it, is not counted)
     assert leaves > 100 and unseen / leaves > 0.9
+
+
+def test_hands_stay_mostly_inside_one_image_at_least(scenarios, motions):
+    worst = 1.0
+    for s in scenarios[:100]:
+        rig, _, joints = motions[s.seed]
+        for key in HAND_KEYS:
+            away = np.zeros(N_FRAMES, dtype=bool)
+            for e in s.events:
+                if e.kind == "leave" and (e.person, e.side) == key:
+                    away[e.start:e.stop] = True
+            seen = in_view(rig, joints[key]).mean(axis=-1).max(axis=0)  # (F,) best camera's share of landmarks
+            worst = min(worst, np.mean(seen[~away] >= 0.8))
+    assert worst > 0.8  # every hand, outside its leave events, in 80 % of the frames at least
 
 
 def test_lean_moves_torso_and_both_hands_towards_the_table_centre():
