@@ -135,6 +135,12 @@ class Solids:
                      col=np.broadcast_to(colour, (len(c), 4)),
                      tone=np.broadcast_to(np.full(6, np.nan) if tone is None else tone, (len(c), 6)))
 
+    def extend(self, other: "Solids") -> None:
+        """Add every primitive of ``other`` (same frame) after this one's."""
+        for kind, columns in other.columns.items():
+            for name, values in columns.items():
+                self.columns[kind][name].extend(values)
+
     def transformed(self, R: np.ndarray, T: np.ndarray) -> "Solids":
         """The same solids after x -> R x + T (e.g. scene frame -> camera frame)."""
         out = Solids()

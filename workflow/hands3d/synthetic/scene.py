@@ -17,6 +17,9 @@ Events over a session (timing as fractions of the session, so they scale with n_
 - meet   (0.56-0.78): the two Left hands meet near the table centre; seen from the second camera one
   occludes the other.
 - cross  (0.80-1.00): person 0 crosses its hands (Left over Right), so their image tracks cross.
+
+These are the defaults of ``make_rig`` and ``make_motion``; a randomised scenario (``scenario.py``) passes
+its own camera placements, ``Event`` list and ``MotionStyle`` instead.
 """
 
 from __future__ import annotations
@@ -519,8 +522,8 @@ def _scenario_events(blend, hands: dict, events: tuple[Event, ...], n_frames: in
     touch: the two hands meet near the table centre, palms ``TOUCH_GAP_MM`` apart along that camera's line
     of sight, so one covers the other there. leave: the hand goes past the table edge and under the
     table top (where the top hides it best from the cameras: ``_under_table``), then comes back.
-    lean: the chest and both hands move ``style.lean_mm`` towards the table centre. hidden: no motion
-    (the renderer leaves the hand out of that camera's image).
+    lean: the chest and both hands move ``style.lean_mm`` towards the table centre (and 25 mm down; the
+    hips stay). hidden: no motion (the renderer leaves the hand out of that camera's image).
     """
     frames = np.arange(n_frames, dtype=np.float64)
     lean = np.zeros((2, n_frames, 3))

@@ -146,10 +146,7 @@ class SessionRenderer:
         for frame in range(self.motion.n_frames):
             coarse = self.arm_solids(frame)
             if leaning:  # a leaning torso moves: drawn every frame with the sleeves
-                body = torso_solids(self.motion, self.appearance, leaning, frame)
-                for kind, columns in body.columns.items():
-                    for name, values in columns.items():
-                        coarse.columns[kind][name].extend(values)
+                coarse.extend(torso_solids(self.motion, self.appearance, leaning, frame))
             canvas = raster.render(self.solids(frame, camera_index).transformed(R, T), coarse.transformed(R, T))
             oy, ox = rng.integers(0, pad, 2)
             yield raster.finish(canvas, noise_field[oy:oy + h, ox:ox + w])
