@@ -30,10 +30,12 @@ from hands3d.geometry.projection import undistort_normalized
 from hands3d.handframes import view_distances
 from hands3d.reconstruction.bones import per_hand_frame
 from hands3d.reconstruction.handfit import HandTerms, fit_hands
+from hands3d.reconstruction.mediapipe_shape import mediapipe_directions
+from hands3d.reconstruction.mono_size import fit_from_size, hand_sizes
 from hands3d.reconstruction.params import ReconstructionParams
 from hands3d.reconstruction.state import HandObservations, Hands
 from hands3d.reconstruction.stereo import filter_landmarks
-from hands3d.skeleton import BONES, LINKS, N_BONES, N_LANDMARKS
+from hands3d.skeleton import LINKS, N_BONES, N_LANDMARKS
 
 log = logging.getLogger(__name__)
 
@@ -69,39 +71,6 @@ def predict_landmarks(frames: np.ndarray, hand_id: np.ndarray, known_frames: np.
         prior[query] = p0 + a[:, None, None] * (p1 - p0)
         distance[query] = np.minimum(np.abs(f - f0), np.abs(f1 - f))
     return prior, distance
-
-
-def mediapipe_directions(world_m: np.ndarray, pixels: np.ndarray, camera: Camera) -> np.ndarray:
-    """Unit bone directions in the world frame from MediaPipe's world landmarks of one view.
-
-    world_m: (H, 21, 3) MediaPipe world landmarks (metres, axes of the image: x right, y down, z away
-    from the camera); pixels: (H, 21, 2) the detection's raw pixels. MediaPipe reconstructs the hand
-    as if seen along the optical axis; it is turned by the rotation taking the optical axis onto the
-    ray through the hand's centre, then into the world frame. Returns (H, 20, 3), NaN where missing.
-    """
-    vec = world_m[:, BONES[:, 1]] - world_m[:, BONES[:, 0]]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        d_cam = vec / np.linalg.norm(vec, axis=-1, keepdims=True)
-    centre = undistort_normalized(np.nanmean(pixels, axis=1), camera)  # (H, 2)
-    ray = np.concatenate([centre, np.ones((len(centre), 1))], axis=1)
-    ray /= np.linalg.norm(ray, axis=1, keepdims=True)
-    rot = _rotation_from_z(ray)  # (H, 3, 3): optical axis -> ray
-    d_cam = np.einsum("hxy,hby->hbx", rot, d_cam)
-    return d_cam @ camera.R  # R^T d for row vectors: camera -> world
-
-
-def _rotation_from_z(target: np.ndarray) -> np.ndarray:
-    """(H, 3) unit vectors -> (H, 3, 3) the smallest rotations taking (0, 0, 1) onto them (Rodrigues)."""
-    z = np.array([0.0, 0.0, 1.0])
-    axis = np.cross(z, target)
-    s = np.linalg.norm(axis, axis=1)
-    c = target[:, 2]
-    k = np.zeros((len(target), 3, 3))
-    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
-    k -= k.transpose(0, 2, 1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        f = np.where(s > 1e-12, (1.0 - c) / np.where(s > 1e-12, s * s, 1.0), 0.5)
-    return np.eye(3) + k + (k @ k) * f[:, None, None]
 
 
 def start_on_rays(prior: np.ndarray, pixels: np.ndarray, camera: Camera) -> np.ndarray:
@@ -146,6 +115,10 @@ def mono(hands: Hands, obs: HandObservations, cameras: Sequence[Camera], params:
                      else None)
     fitted, view, keep, distance = _fit_views(obs, weights, candidates, complete, points, track_lengths,
                                               list(cameras), params)
+    sigma = mono_depth_sigma(distance, params)
+    if params.mono.from_size:
+        _fit_far_from_stereo(obs, weights, candidates, complete, hands, list(cameras), params,
+                             (fitted, view, keep, sigma))
     found = np.flatnonzero(view >= 0)
     used = np.zeros((found.size, len(cameras)), dtype=bool)
     used[np.arange(found.size), view[found]] = True
@@ -153,7 +126,7 @@ def mono(hands: Hands, obs: HandObservations, cameras: Sequence[Camera], params:
     new = Hands(obs.keys.iloc[found].reset_index(drop=True), found,
                 np.where(keep[found, :, None], fitted[found], np.nan), np.full(found.size, "mono", dtype=object),
                 used, weights[found], obs.pixels[found], np.full((found.size, N_LANDMARKS), np.nan),
-                depth_sigma=np.repeat(mono_depth_sigma(distance[found], params)[:, None], N_LANDMARKS, axis=1),
+                depth_sigma=np.repeat(sigma[found][:, None], N_LANDMARKS, axis=1),
                 reference=view[found])
     return hands.concat(new).in_observation_order()
 
@@ -220,3 +193,46 @@ def _fit_views(obs: HandObservations, weights: np.ndarray, candidate_views: np.n
     out_distance[cand_h[first]] = distance[first]
     log.info("mono: %d candidate (hand-frame, view) pairs, %d hand-frames pass the filters", m, first.size)
     return out_points, out_view, out_keep, out_distance
+
+
+def _fit_far_from_stereo(obs: HandObservations, weights: np.ndarray, candidates: np.ndarray, complete: np.ndarray,
+                         hands: Hands, cameras: list[Camera], params: ReconstructionParams,
+                         out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]) -> None:
+    """The one-view hand-frames the stereo prediction cannot reach, solved from their size (in place).
+
+    Hand-frames with a candidate view (candidates (H, V)) but no fit yet, more than `mono.max_frames_from_stereo`
+    frames from their track's nearest complete stereo frame (complete (H,)), or in a track without one: the
+    candidate view with the highest weight, :func:`hands3d.reconstruction.mono_size.fit_from_size`, then the
+    reprojection filters. out: the (points (H, 21, 3), view (H,), keep (H, 21), depth_sigma (H,)) to fill.
+    """
+    points, view, keep, sigma = out
+    whole = np.isfinite(obs.pixels).all(axis=(1, 3))
+    usable = candidates & whole & (view < 0)[:, None]
+    rows = np.flatnonzero(usable.any(axis=1))
+    if rows.size == 0:
+        return
+    frames, ids = obs.keys["frame"].to_numpy(), obs.keys["hand_id"].to_numpy()
+    _, distance = predict_landmarks(frames[rows], ids[rows], frames[complete], ids[complete],
+                                    np.zeros((int(complete.sum()), N_LANDMARKS, 3)))
+    rows = rows[distance > params.mono.max_frames_from_stereo]
+    if rows.size == 0:
+        return
+    best = np.argmax(np.where(usable[rows], weights[rows], -1.0), axis=1)
+    lengths, source = hand_sizes(obs.keys, hands.lengths, obs.world)
+    world = obs.world[rows, :, best]  # (R, 21, 3)
+    has = np.flatnonzero(np.isfinite(lengths[rows]).all(axis=1) & np.isfinite(world).all(axis=(1, 2)))
+    rows, best = rows[has], best[has]
+    if rows.size == 0:
+        return
+    w = np.zeros((rows.size, len(cameras)))
+    w[np.arange(rows.size), best] = weights[rows, best]
+    pixels = obs.pixels[rows]
+    fitted, stated = fit_from_size(pixels, w, world[has], lengths[rows], source[rows], best,
+                                   cameras, params)
+    error = view_distances(fitted, pixels, cameras, w > 0)[np.arange(rows.size), :, best]
+    passed = filter_landmarks(fitted, error, np.isfinite(error), params.filtering) & np.isfinite(stated)[:, None]
+    ok = passed.any(axis=1)
+    rows, best = rows[ok], best[ok]
+    points[rows], view[rows], keep[rows], sigma[rows] = fitted[ok], best, passed[ok], stated[ok]
+    log.info("mono: %d hand-frames far from stereo solved from their size", rows.size)
+

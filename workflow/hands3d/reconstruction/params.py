@@ -87,9 +87,20 @@ class MonoParams(Settings, section="mono"):
     # frame, growing by depth_sigma_growth_mm per frame of distance from the track's nearest one
     depth_sigma_mm: float = 8.0
     depth_sigma_growth_mm: float = 5.0
+    # one-view hand-frames further than max_frames_from_stereo from stereo (or in a track never seen in stereo):
+    # depth from the hand's size (hands3d.reconstruction.mono_size); off: dropped
+    from_size: bool = True
+    # relative uncertainty of the hand's size by where its lengths come from: the track's own stereo frames, the
+    # same person's other hand, the session's other hands, MediaPipe's world landmarks (README "One-view hands")
+    size_sigma_track: float = 0.07
+    size_sigma_person: float = 0.08
+    size_sigma_session: float = 0.12
+    size_sigma_mediapipe: float = 0.2
 
     def __post_init__(self) -> None:
         self._check("max_frames_from_stereo", _at_least_one, ">= 1")
+        for source in ("track", "person", "session", "mediapipe"):
+            self._check(f"size_sigma_{source}", _positive, "> 0")
         if not self.prior_sigma_mm > 0 or self.prior_sigma_growth_mm < 0:
             raise ValueError("mono.prior_sigma_mm must be > 0 and mono.prior_sigma_growth_mm >= 0, got "
                              f"{self.prior_sigma_mm}, {self.prior_sigma_growth_mm}")
