@@ -181,7 +181,7 @@ bones:
 # Hands seen by one camera only (method "mono", n_views 1): that view's landmarks, the track's bone
 # lengths and palm, its landmarks predicted from the nearest stereo frames (the prior) and MediaPipe's
 # world-landmark bone directions. Depth from one view is poorly conditioned: far from a stereo frame
-# the prediction is poor too, so there the depth comes from the hand's size instead (from_size).
+# the prediction is poor too: such hand-frames are dropped, or, with from_size, solved from the hand's size.
 mono:
   enabled: true
   max_frames_from_stereo: 8      # frames from the track's nearest stereo frame
@@ -193,8 +193,9 @@ mono:
   from_failed_stereo: true       # also hand-frames seen by two views whose stereo result failed the filters
   depth_sigma_mm: 8.0            # measured error of a one-view landmark along its ray next to a stereo frame ...
   depth_sigma_growth_mm: 5.0     # ... growing by this much per frame from the track's nearest stereo frame
-  from_size: true                # further from stereo, or in a track never seen in stereo: depth from the
-                                 # hand's size in the image (its link lengths); false: such hand-frames dropped
+  from_size: false               # true: further from stereo, or in a track never seen in stereo, depth from
+                                 # the hand's size in the image (its link lengths); off by default: its errors
+                                 # (median 50-170 mm on renders) make ghosts (README "One-view hands")
   size_sigma_track: 0.07         # relative uncertainty of that size (its depth_sigma_mm) by where the lengths
   size_sigma_person: 0.08        # come from: the track's stereo frames, the person's other hand, the
   size_sigma_session: 0.12       # session's other hands, MediaPipe's world landmarks (README "One-view hands")

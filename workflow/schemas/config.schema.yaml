@@ -197,7 +197,7 @@ properties:
       from_failed_stereo: {type: boolean, default: true}
       depth_sigma_mm: {type: number, exclusiveMinimum: 0, default: 8.0}
       depth_sigma_growth_mm: {type: number, minimum: 0, default: 5.0}
-      from_size: {type: boolean, default: true}
+      from_size: {type: boolean, default: false}
       size_sigma_track: {type: number, exclusiveMinimum: 0, default: 0.07}
       size_sigma_person: {type: number, exclusiveMinimum: 0, default: 0.08}
       size_sigma_session: {type: number, exclusiveMinimum: 0, default: 0.12}

@@ -88,8 +88,8 @@ class MonoParams(Settings, section="mono"):
     depth_sigma_mm: float = 8.0
     depth_sigma_growth_mm: float = 5.0
     # one-view hand-frames further than max_frames_from_stereo from stereo (or in a track never seen in stereo):
-    # depth from the hand's size (hands3d.reconstruction.mono_size); off: dropped
-    from_size: bool = True
+    # depth from the hand's size (hands3d.reconstruction.mono_size); off (default): dropped
+    from_size: bool = False
     # relative uncertainty of the hand's size by where its lengths come from: the track's own stereo frames, the
     # same person's other hand, the session's other hands, MediaPipe's world landmarks (README "One-view hands")
     size_sigma_track: float = 0.07
