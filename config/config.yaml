@@ -144,6 +144,9 @@ association:
   merge_overlapping: true    # merge tracks that overlap in time but agree in 2D (one hand, two tracks)
   merge_min_agreement: 0.6    # fraction of each one's detections that must lie on the other's hand
   extend_backward: true    # attach one-view detections before a track's first triangulated frame
+  one_view_tracks: true    # detections no stereo track took, linked per camera: hands seen by one camera only,
+                           # with a person and a side (their 3D needs mono.from_size)
+  one_view_min_frames: 25    # detections such a hand needs
   # person and side
   forearm_mm: 250.0    # wrist-to-anchor distance for the person of a hand
   side_evidence_scale: 0.15    # chirality giving a full vote for one frame

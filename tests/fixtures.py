@@ -141,9 +141,9 @@ def look_at(name: str, centre: np.ndarray, target: np.ndarray) -> Camera:
 
 def render_detections(hands: dict[str, np.ndarray], *, seed: int = 0, noise_px: float = 3.0,
                       drop: dict[tuple[str, int], np.ndarray] | None = None, drop_rate: float = 0.0,
-                      labels: str = "true", shuffle: bool = True, cameras: list[Camera] | None = None
-                      ) -> tuple[dict[str, pd.DataFrame], pd.DataFrame]:
-    """Synthetic MediaPipe output of known hands.
+                      labels: str = "true", shuffle: bool = True, cameras: list[Camera] | None = None,
+                      world: bool = False) -> tuple[dict[str, pd.DataFrame], pd.DataFrame]:
+    """Synthetic MediaPipe output of known hands (with `world`, exact MediaPipe world landmarks, else zeros).
 
     hands: key "person/side" -> (F, 21, 3) world joints (NaN frames = absent).
     drop: (key, camera index) -> (F,) bool, True where that camera misses that hand.
@@ -178,14 +178,26 @@ def render_detections(hands: dict[str, np.ndarray], *, seed: int = 0, noise_px: 
                 elif labels == "random":
                     side = rng.choice(["Left", "Right"])
                 score = float(rng.uniform(0.55, 0.99))
+                w = mediapipe_world(joints, camera) if world else np.zeros((21, 3))
                 for lm in range(21):
-                    rows.append((f, det, lm, uv[lm, 0], uv[lm, 1], 0.0, 0.0, 0.0, 0.0, side, score))
+                    rows.append((f, det, lm, uv[lm, 0], uv[lm, 1], 0.0, w[lm, 0], w[lm, 1], w[lm, 2], side, score))
                 truth.append((f, camera.name, det, key))
                 det += 1
         tables[camera.name] = pd.DataFrame(rows, columns=["frame", "detection", "landmark", "x", "y", "z", "wx",
                                                            "wy", "wz", "handedness", "handedness_score"]).astype(
             {"frame": "int32", "detection": "int8", "landmark": "int8"})
     return tables, pd.DataFrame(truth, columns=["frame", "camera", "detection", "key"])
+
+
+def mediapipe_world(joints: np.ndarray, camera: Camera) -> np.ndarray:
+    """(21, 3) world joints -> (21, 3) exact MediaPipe world landmarks: metres, about the hand's centre, in the axes
+    of a camera looking straight along the ray through that centre (as hands3d.reconstruction.mediapipe_shape
+    reads them)."""
+    from hands3d.reconstruction.mediapipe_shape import rays_through_centres
+
+    in_camera = camera.to_camera(joints)
+    rot = rays_through_centres(project_cv2(joints, camera)[None], camera)[0]
+    return (in_camera - in_camera.mean(axis=0)) @ rot / 1000.0  # rot^T per row
 
 
 def smooth(n: int, start: np.ndarray, end: np.ndarray) -> np.ndarray:

@@ -8,6 +8,8 @@ compared with the result.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -179,8 +181,12 @@ def test_lone_detections_at_session_start_are_not_paired():
     hands = {k: v for k, v in scene(n, seed=6).items() if k in ("0/Left", "1/Right")}
     drop = {("0/Left", 1): np.ones(n, bool), ("1/Right", 0): np.ones(n, bool)}
     landmarks, truth = render_detections(hands, seed=6, drop=drop)
+    assert len(associate(landmarks, CAMERAS, replace(PARAMS, one_view_tracks=False))) == 0
     tracks = associate(landmarks, CAMERAS, PARAMS)
-    assert len(tracks) == 0
+    # each camera's lone hand is a hand of its own, seen by that camera only: never paired with the other
+    assert tracks.groupby("hand_id")["camera"].nunique().max() == 1
+    s = score(tracks, truth)
+    assert s["wrong"] == 0 and set(s["ids_per_hand"].values()) == {1}
 
 
 def test_same_side_hands_of_both_persons_close_together():
@@ -340,3 +346,24 @@ def test_overlapping_tracks_of_one_hand_merge_but_two_hands_do_not():
     a2 = _track_from(0, hands["0/Right"], range(0, 15), range(15, 30, 2), 0, pixels)
     arrays = [np.array(p) for p in pixels]
     assert len(merge_overlapping([a2, c], CAMERAS, arrays, [15.0, 12.0], **kw)) == 2
+
+
+@pytest.mark.parametrize("labels", ["true", "swapped"])
+def test_a_hand_one_camera_never_sees_has_one_track_with_its_person_and_side(labels):
+    n = 60
+    hands = scene(n, seed=8)
+    hidden = ("1/Right", 1)  # camera 2 never sees person 1's right hand
+    landmarks, truth = render_detections(hands, seed=8, drop={hidden: np.ones(n, bool)}, labels=labels, world=True)
+    tracks = associate(landmarks, CAMERAS, PARAMS)
+    s = score(tracks, truth)
+    assert s["wrong"] == 0
+    assert set(s["ids_per_hand"].values()) == {1}  # every hand one track, the hidden one too
+    mine = truth[truth["key"] == "1/Right"].merge(tracks, on=["frame", "camera", "detection"])
+    assert len(mine) >= 0.9 * (truth["key"] == "1/Right").sum()
+    assert set(mine["camera"]) == {CAMERAS[0].name}
+    partner = truth[truth["key"] == "1/Left"].merge(tracks, on=["frame", "camera", "detection"])
+    assert mine["person"].nunique() == 1 and mine["person"].iloc[0] == partner["person"].iloc[0]
+    # the person's other hand is confidently Left, so this one is Right, whatever MediaPipe's labels say
+    assert set(mine["side"]) == {"Right"}
+    assert len(associate(landmarks, CAMERAS, replace(PARAMS, one_view_tracks=False))
+               .merge(truth[truth["key"] == "1/Right"], on=["frame", "camera", "detection"])) == 0

@@ -132,9 +132,13 @@ def stack_hands3d(hands3d: pd.DataFrame) -> HandFrames:
 
 
 def stack_detections(landmarks: pd.DataFrame) -> HandFrames:
-    """A landmarks table as hand-frames keyed by (frame, detection), with ``pixels`` (H, 21, 2) raw pixels and the
-    attributes handedness and handedness_score."""
-    return stack(landmarks, ["frame", "detection"], {"pixels": ["x", "y"]},
+    """A landmarks table as hand-frames keyed by (frame, detection), with ``pixels`` (H, 21, 2) raw pixels, where
+    the table has them ``world`` (H, 21, 3) MediaPipe's world landmarks (m), and the attributes handedness and
+    handedness_score."""
+    values: dict[str, list[str]] = {"pixels": ["x", "y"]}
+    if all(c in landmarks.columns for c in ("wx", "wy", "wz")):
+        values["world"] = ["wx", "wy", "wz"]
+    return stack(landmarks, ["frame", "detection"], values,
                  attributes=[c for c in ("handedness", "handedness_score") if c in landmarks.columns])
 
 

@@ -147,6 +147,8 @@ properties:
       merge_overlapping: {type: boolean, default: true}
       merge_min_agreement: {type: number, minimum: 0, maximum: 1, default: 0.6}
       extend_backward: {type: boolean, default: true}
+      one_view_tracks: {type: boolean, default: true}
+      one_view_min_frames: {type: integer, minimum: 1, default: 25}
       forearm_mm: {type: number, minimum: 0, default: 250.0}
       side_evidence_scale: {type: number, exclusiveMinimum: 0, default: 0.15}
       side_label_weight: {type: number, minimum: 0, default: 0.5}

@@ -47,7 +47,11 @@ Method, per frame ``t``:
    (median wrist over the session) are nearer to camera 1's centre. Two persons are assumed.
 
 hand_id is numbered 0..n-1 in order of first appearance (frame, then camera order, then detection).
-Only the first two cameras form pairs; hands seen by no pair of the first two cameras are not tracked.
+7. Hands seen by one camera only (``one_view_tracks``, :mod:`hands3d.association.one_view`): the detections
+   no track took, linked per camera over time; a tracklet of ``one_view_min_frames`` or more is a hand of its
+   own, its person from its size-estimated forearm anchor, its side the other one of its person's stereo hand.
+
+Only the first two cameras form pairs.
 """
 
 from __future__ import annotations
@@ -60,6 +64,7 @@ import numpy as np
 import pandas as pd
 
 from hands3d.association.identity import persons_of_hands, side_score
+from hands3d.association.one_view import one_view_hands, same_hands
 from hands3d.association.pairing import stereo_candidates
 from hands3d.association.params import AssociationParams
 from hands3d.association.tracker import Tracker, extend_backward
@@ -100,8 +105,9 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
                 tracker.used[c][row] = False
     if not kept:
         log.info("association: no track with >= %d triangulated frames", params.min_track_frames)
-        return empty_tracks()
-    if params.merge_overlapping:
+        if not params.one_view_tracks:
+            return empty_tracks()
+    if params.merge_overlapping and kept:
         kept = merge_overlapping(kept, cameras, [v.pixels for v in views],
                                  [side_score([tr], views, params) for tr in kept],
                                  max_gap_frames=params.max_gap_frames, gate_px=params.mono_gate_px,
@@ -115,13 +121,28 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
     if params.extend_backward:
         extend_backward([g[0] for g in groups], views, tracker.used, params)
     persons = persons_of_hands(groups, cameras, params)
-    sides = ["Right" if side_score(g, views, params) >= 0 else "Left" for g in groups]
+    scores = [side_score(g, views, params) for g in groups]
+    sides = ["Right" if s >= 0 else "Left" for s in scores]
 
-    records = []
+    records: list[tuple[int, int, int, int]] = []
     for g, group in enumerate(groups):
         for tr in group:
             for frame, c, row in tr.observations:
                 records.append((frame, c, int(views[c].detection[row]), g))
+    if params.one_view_tracks:
+        hands = one_view_hands(views, tracker.used, groups, persons, sides, scores, cameras, params)
+        owners = same_hands(hands, views, groups, persons, sides)
+        n_stereo = len(groups)
+        for k, (hand, g) in enumerate(zip(hands, owners)):
+            persons.append(hand.person)
+            sides.append(hand.side)
+            view = views[hand.view]
+            records += [(int(view.frame[r]), hand.view, int(view.detection[r]), g) for r in hand.rows]
+        if hands:
+            log.info("association: %d one-view hands, %d of them joined to a hand of the same person and side",
+                     len(hands), sum(g != n_stereo + k for k, g in enumerate(owners)))
+    if not records:
+        return empty_tracks()
     obs = pd.DataFrame(records, columns=["frame", "view", "detection", "group"])
     obs = obs.drop_duplicates(["frame", "view", "detection"]).sort_values(["frame", "view", "detection"],
                                                                           kind="stable")

@@ -14,8 +14,9 @@ from hands3d.geometry.camera import Camera
 from hands3d.geometry.handedness import side_from_evidence
 
 
-def persons_of_hands(groups: list[list[Track]], cameras: Sequence[Camera], params: AssociationParams) -> list[int]:
-    """0/1 per hand (group of tracklets): split along the principal axis of the forearm anchors."""
+def forearm_anchors(groups: list[list[Track]], params: AssociationParams) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Per hand (group of tracklets), its triangulated frames' forearm anchors (F, 3) (the wrist moved
+    ``forearm_mm`` back against the wrist -> middle-MCP direction) and wrists (F, 3), finite rows only."""
     anchors, wrists = [], []
     for group in groups:
         joints = np.concatenate([np.array(tr.stereo_joints) for tr in group])  # (F, 21, 3)
@@ -24,7 +25,19 @@ def persons_of_hands(groups: list[list[Track]], cameras: Sequence[Camera], param
         anchor = joints[:, 0] - params.forearm_mm * forward
         anchors.append(anchor[np.isfinite(anchor).all(axis=1)])
         wrists.append(joints[:, 0][np.isfinite(joints[:, 0]).all(axis=1)])
-    n = len(groups)
+    return anchors, wrists
+
+
+def persons_of_hands(groups: list[list[Track]], cameras: Sequence[Camera], params: AssociationParams) -> list[int]:
+    """0/1 per hand (group of tracklets): split along the principal axis of the forearm anchors."""
+    anchors, wrists = forearm_anchors(groups, params)
+    return split_persons(anchors, wrists, cameras)
+
+
+def split_persons(anchors: list[np.ndarray], wrists: list[np.ndarray], cameras: Sequence[Camera]) -> list[int]:
+    """0/1 per hand from its forearm anchors (F, 3) and wrists (F, 3) (module docstring of
+    :mod:`hands3d.association.associate`, 6)."""
+    n = len(anchors)
     if n == 0:
         return []
     person = np.zeros(n, dtype=int)

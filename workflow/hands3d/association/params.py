@@ -44,6 +44,8 @@ class AssociationParams(Settings, section="association"):
     merge_overlapping: bool = True  # merge tracks that overlap in time but agree in 2D (one hand, two tracks)
     merge_min_agreement: float = 0.6  # fraction of each one's detections that must lie on the other's hand
     extend_backward: bool = True  # attach one-view detections before a track's first triangulated frame
+    one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own
+    one_view_min_frames: int = 25  # detections such a one-view hand needs
     # person and side
     forearm_mm: float = 250.0  # wrist-to-anchor distance for the person of a hand
     side_evidence_scale: float = 0.15  # chirality giving a full vote for one frame

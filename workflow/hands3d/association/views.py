@@ -23,7 +23,8 @@ class ViewDetections:
 
     frame, detection: (N,) int; pixels: (N, 21, 2) raw pixels, NaN where a landmark is missing;
     normalized: (N, 21, 2) ideal normalised image coordinates; score: (N,) handedness_score;
-    label: (N,) +1 MediaPipe "Right", -1 "Left", 0 unknown.
+    label: (N,) +1 MediaPipe "Right", -1 "Left", 0 unknown; world: (N, 21, 3) MediaPipe's world landmarks (m),
+    NaN where the table has none.
     """
 
     camera: Camera
@@ -33,6 +34,7 @@ class ViewDetections:
     normalized: np.ndarray
     score: np.ndarray
     label: np.ndarray
+    world: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.frame.size)
@@ -74,7 +76,9 @@ def load_views(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
         keep = score >= min_detection_score
         pixels = detections.pixels[keep]
         normalized = undistort_normalized(pixels, camera) if n else pixels.copy()
+        world = detections.values["world"][keep] if "world" in detections.values else np.full(pixels.shape[:2] + (3,),
+                                                                                               np.nan)
         views.append(ViewDetections(camera, keys["frame"].to_numpy(dtype=np.int64)[keep],
                                     keys["detection"].to_numpy(dtype=np.int64)[keep], pixels, normalized,
-                                    score[keep], label[keep]))
+                                    score[keep], label[keep], world))
     return views

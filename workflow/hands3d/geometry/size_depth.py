@@ -62,7 +62,7 @@ def place_shape(normalized: np.ndarray, shape: np.ndarray, weights: np.ndarray |
     cov = np.full((n_hands, 3, 3), np.nan)
     for _ in range(iterations + 1):
         p = s + t[:, None, :]  # (H, L, 3)
-        z = np.where(usable, p[..., 2], 1.0)
+        z = np.where(usable & (p[..., 2] > 0), p[..., 2], np.nan)  # a landmark at or behind the camera: no term
         inv_z = 1.0 / z
         px, py = p[..., 0] * inv_z, p[..., 1] * inv_z
         residual = np.stack([u - px, v - py], axis=-1)  # (H, L, 2)
@@ -71,6 +71,8 @@ def place_shape(normalized: np.ndarray, shape: np.ndarray, weights: np.ndarray |
         jac[..., 0, 2] = -px * inv_z
         jac[..., 1, 1] = inv_z
         jac[..., 1, 2] = -py * inv_z
+        jac = np.nan_to_num(jac)
+        residual = np.nan_to_num(residual)
         jtj = np.einsum("hl,hlki,hlkj->hij", w, jac, jac)
         jtr = np.einsum("hl,hlki,hlk->hi", w, jac, residual)
         step = _normal_solve(jtj, jtr)

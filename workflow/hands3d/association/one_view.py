@@ -1,0 +1,218 @@
+"""Hands that one camera only sees: tracks of their own, with a person and a side.
+
+The stereo tracker (:mod:`hands3d.association.tracker`) starts a track only from a pair of views, so a hand
+that the other camera never sees (hidden behind the body or an object for the whole session) would get no
+track at all. After the stereo tracks are final, the detections no track took are linked over time, per
+camera, into one-view tracklets:
+
+- frame by frame, the Hungarian method on the median landmark distance (px) to each tracklet's last
+  detection, gated by ``mono_gate_px`` growing by ``mono_gate_growth_px`` per missed frame up to
+  ``mono_gate_max_px``; a tracklet ends after ``max_gap_frames`` frames without a detection;
+- a tracklet is kept with at least ``one_view_min_frames`` detections, unless most of its detections lie on a
+  detection a track already took in the same frame (a duplicate of a tracked hand).
+
+Each kept tracklet is one hand. Its position in 3D is estimated from its size
+(:func:`hands3d.geometry.size_depth.place_shape` with MediaPipe's metric world landmarks, rescaled by how much
+larger the session's stereo hands are than MediaPipe's world landmarks of them), so that it gets a person
+like the stereo hands (:func:`hands3d.association.identity.persons_of_hands`: the person whose hands'
+forearm anchors are nearest to its own). Its side: if that person has a stereo hand over most of its frames and
+that hand's side is confident, the other side (one person, one left and one right hand); otherwise MediaPipe's
+labels, weighted by their scores.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from hands3d.association.identity import forearm_anchors, split_persons
+from hands3d.association.params import AssociationParams
+from hands3d.association.tracks import Track, assign, nanmedian_last
+from hands3d.association.views import ViewDetections
+from hands3d.geometry.camera import Camera
+from hands3d.geometry.size_depth import place_shape
+from hands3d.reconstruction.mediapipe_shape import rays_through_centres
+from hands3d.skeleton import PALM_LINKS, link_lengths
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class OneViewHand:
+    """A hand seen by one camera: view index, its detections' rows in that view (frame order), and once known
+    its person, side and per-frame 3D forearm anchors (F, 3) and wrists (F, 3) (world, mm; NaN where unknown)."""
+
+    view: int
+    rows: np.ndarray
+    person: int = 0
+    side: str = "Right"
+    anchors: np.ndarray | None = None
+    wrists: np.ndarray | None = None
+
+
+def link_tracklets(view: ViewDetections, free: np.ndarray, params: AssociationParams) -> list[np.ndarray]:
+    """The free detections of one view linked over time: a list of row arrays, each in frame order.
+
+    free: (N,) bool, the view's detections no track took.
+    """
+    rows = np.flatnonzero(free)
+    if rows.size == 0:
+        return []
+    frames = view.frame[rows]
+    active: list[list[int]] = []
+    finished: list[list[int]] = []
+    for f in np.unique(frames):  # per-frame loop over a view's frames; each step is vectorised
+        now = rows[frames == f]
+        alive = [t for t in active if f - view.frame[t[-1]] <= params.max_gap_frames + 1]
+        finished += [t for t in active if f - view.frame[t[-1]] > params.max_gap_frames + 1]
+        active = alive
+        taken: set[int] = set()
+        if active:
+            last = np.array([t[-1] for t in active])
+            d = np.linalg.norm(view.pixels[last][:, None] - view.pixels[now][None], axis=-1)  # (T, D, 21)
+            cost = nanmedian_last(np.where(np.isfinite(d), d, np.nan))
+            gaps = f - view.frame[last] - 1
+            gate = np.minimum(params.mono_gate_px + params.mono_gate_growth_px * gaps, params.mono_gate_max_px)
+            cost = np.where(np.isfinite(cost) & (cost <= gate[:, None]), cost, np.inf)
+            for i, j in assign(cost, np.inf):
+                active[i].append(int(now[j]))
+                taken.add(int(now[j]))
+        active += [[int(r)] for r in now if int(r) not in taken]
+    return [np.array(t) for t in finished + active]
+
+
+def duplicates_taken(view: ViewDetections, rows: np.ndarray, used: np.ndarray, gate_px: float) -> np.ndarray:
+    """(R,) bool: each detection lies on (median landmark distance below `gate_px`) a detection of the same frame
+    that a track took (used (N,) bool)."""
+    out = np.zeros(rows.size, dtype=bool)
+    taken = np.flatnonzero(used)
+    if taken.size == 0:
+        return out
+    for k, r in enumerate(rows):  # per detection of a tracklet, a handful of candidates each
+        same = taken[view.frame[taken] == view.frame[r]]
+        if same.size:
+            d = np.linalg.norm(view.pixels[same] - view.pixels[r][None], axis=-1)
+            out[k] = bool((nanmedian_last(np.where(np.isfinite(d), d, np.nan)) < gate_px).any())
+    return out
+
+
+def size_scale(world_mm: np.ndarray, stereo_joints: Sequence[np.ndarray]) -> float:
+    """How much larger the session's stereo hands are than MediaPipe's world landmarks: the ratio of the median
+    palm sizes (1 without stereo hands). world_mm: (N, 21, 3); stereo_joints: (F, 21, 3) arrays."""
+    mp = np.nanmedian(link_lengths(world_mm, PALM_LINKS)) if len(world_mm) else np.nan
+    joints = [j for j in stereo_joints if len(j)]
+    st = np.nanmedian(link_lengths(np.concatenate(joints), PALM_LINKS)) if joints else np.nan
+    return float(st / mp) if np.isfinite(st) and np.isfinite(mp) and mp > 0 else 1.0
+
+
+def estimate_positions(view: ViewDetections, rows: np.ndarray, world_mm: np.ndarray, scale: float,
+                       forearm_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per detection, the hand's wrist and forearm anchor in 3D from its size (world, mm).
+
+    rows: (R,) detections of `view`; world_mm: (R, 21, 3) their MediaPipe world landmarks (mm). Returns wrists
+    (R, 3) and anchors (R, 3), NaN where unknown.
+    """
+    camera: Camera = view.camera
+    pixels = view.pixels[rows]
+    shape = np.einsum("hxy,hly->hlx", rays_through_centres(pixels, camera), world_mm * scale)
+    t, _, _ = place_shape(view.normalized[rows], shape)
+    in_camera = shape + t[:, None, :]
+    world = (in_camera - camera.T) @ camera.R
+    forward = world[:, 9] - world[:, 0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        forward /= np.linalg.norm(forward, axis=-1, keepdims=True)
+    return world[:, 0], world[:, 0] - forearm_mm * forward
+
+
+def one_view_hands(views: list[ViewDetections], used: list[np.ndarray], groups: list[list[Track]],
+                   persons: list[int], sides: list[str], side_scores: list[float], cameras: Sequence[Camera],
+                   params: AssociationParams) -> list[OneViewHand]:
+    """The hands only one camera sees (module docstring), with person and side, for the stereo hands `groups`
+    (their `persons`, `sides`, `side_scores`); `used` (per view (N,) bool) marks the detections tracks took and
+    is updated with the new hands' detections."""
+    stereo_anchors, stereo_wrists = forearm_anchors(groups, params)
+    stereo_joints = [np.array(tr.stereo_joints).reshape(-1, 21, 3) for g in groups for tr in g]
+    hands: list[OneViewHand] = []
+    for v, view in enumerate(views):
+        if len(view) == 0 or view.world is None:
+            continue
+        free = ~used[v]
+        for rows in link_tracklets(view, free, params):
+            if rows.size < params.one_view_min_frames:
+                continue
+            if duplicates_taken(view, rows, used[v], 0.5 * params.mono_gate_px).mean() > 0.5:
+                continue
+            hands.append(OneViewHand(v, rows))
+    if not hands:
+        return []
+    scale = size_scale(np.concatenate([views[h.view].world[h.rows] for h in hands]) * 1000.0, stereo_joints)
+    for h in hands:
+        view = views[h.view]
+        h.wrists, h.anchors = estimate_positions(view, h.rows, view.world[h.rows] * 1000.0, scale, params.forearm_mm)
+        used[h.view][h.rows] = True
+    finite = [a[np.isfinite(a).all(axis=1)] for a in (h.anchors for h in hands)]
+    if any(len(a) for a in stereo_anchors):
+        centre = {p: np.median(np.concatenate([a for a, q in zip(stereo_anchors, persons) if q == p and len(a)]),
+                               axis=0)
+                  for p in set(persons) if any(len(a) for a, q in zip(stereo_anchors, persons) if q == p)}
+        for h, a in zip(hands, finite):
+            if len(a) and centre:
+                here = np.median(a, axis=0)
+                h.person = min(centre, key=lambda p: float(np.linalg.norm(centre[p] - here)))
+    else:
+        wrists = [w[np.isfinite(w).all(axis=1)] for w in (h.wrists for h in hands)]
+        for h, p in zip(hands, split_persons(finite, wrists, cameras)):
+            h.person = p
+    for h in hands:
+        h.side = _side(h, views[h.view], groups, persons, sides, side_scores, params)
+    log.info("association: %d hands seen by one camera only (%s)", len(hands),
+             ", ".join(f"{cameras[h.view].name} {h.rows.size} frames, person {h.person} {h.side}" for h in hands))
+    return hands
+
+
+def _side(hand: OneViewHand, view: ViewDetections, groups: list[list[Track]], persons: list[int], sides: list[str],
+          side_scores: list[float], params: AssociationParams) -> str:
+    """The other side of the person's confident stereo hand over most of its frames, else MediaPipe's labels."""
+    frames = view.frame[hand.rows]
+    covered = {"Left": np.zeros(frames.size, bool), "Right": np.zeros(frames.size, bool)}
+    for group, person, side, score in zip(groups, persons, sides, side_scores):
+        if person != hand.person or abs(score) < params.side_min_evidence:
+            continue
+        seen = np.unique([f for tr in group for f, _, _ in tr.observations])
+        covered[side] |= np.isin(frames, seen)
+    share = {side: float(c.mean()) for side, c in covered.items()}
+    if share["Left"] > 0.5 and share["Right"] <= 0.5:
+        return "Right"
+    if share["Right"] > 0.5 and share["Left"] <= 0.5:
+        return "Left"
+    vote = float(np.sum(view.label[hand.rows] * view.score[hand.rows]))
+    return "Right" if vote >= 0 else "Left"
+
+
+def same_hands(hands: list[OneViewHand], views: list[ViewDetections], groups: list[list[Track]], persons: list[int],
+               sides: list[str], max_overlap: float = 0.1) -> list[int]:
+    """Which hand each one-view hand is: the index of a stereo hand (into `groups`) or of an earlier one-view hand
+    (len(groups) + its index) of the same person and side that it does not overlap in time (at most
+    `max_overlap` of its frames in common), or its own index (len(groups) + k) when there is none or more than one.
+
+    One person has one left and one right hand: two tracks of the same person and side that never coexist are
+    one hand seen at different times (e.g. by one camera, then the other, or before and after a long gap)."""
+    owners_frames = [np.unique([f for tr in g for f, _, _ in tr.observations]) for g in groups]
+    owners_key: list[tuple[int, str] | None] = [(p, s) for p, s in zip(persons, sides)]
+    out: list[int] = []
+    for k, hand in enumerate(hands):
+        frames = views[hand.view].frame[hand.rows]
+        matches = [i for i, (key, seen) in enumerate(zip(owners_key, owners_frames))
+                   if key == (hand.person, hand.side) and np.isin(frames, seen).mean() <= max_overlap]
+        target = len(groups) + k
+        if len(matches) == 1:
+            i = matches[0]
+            target = i if i < len(groups) else out[i - len(groups)]
+            owners_frames[i] = np.union1d(owners_frames[i], frames)
+        out.append(target)
+        owners_key.append((hand.person, hand.side) if target == len(groups) + k else None)
+        owners_frames.append(frames)
+    return out
