@@ -144,6 +144,9 @@ association:
   merge_overlapping: true    # merge tracks that overlap in time but agree in 2D (one hand, two tracks)
   merge_min_agreement: 0.6    # fraction of each one's detections that must lie on the other's hand
   extend_backward: true    # attach one-view detections before a track's first triangulated frame
+  one_view_tracks: true    # detections no stereo track took, linked per camera: hands seen by one camera only,
+                           # with a person and a side (their 3D needs mono.from_size)
+  one_view_min_frames: 25    # detections such a hand needs
   # person and side
   forearm_mm: 250.0    # wrist-to-anchor distance for the person of a hand
   side_evidence_scale: 0.15    # chirality giving a full vote for one frame
@@ -181,7 +184,7 @@ bones:
 # Hands seen by one camera only (method "mono", n_views 1): that view's landmarks, the track's bone
 # lengths and palm, its landmarks predicted from the nearest stereo frames (the prior) and MediaPipe's
 # world-landmark bone directions. Depth from one view is poorly conditioned: far from a stereo frame
-# the prediction is poor too, so such hand-frames are dropped rather than guessed.
+# the prediction is poor too: such hand-frames are dropped, or, with from_size, solved from the hand's size.
 mono:
   enabled: true
   max_frames_from_stereo: 8      # frames from the track's nearest stereo frame
@@ -193,6 +196,13 @@ mono:
   from_failed_stereo: true       # also hand-frames seen by two views whose stereo result failed the filters
   depth_sigma_mm: 8.0            # measured error of a one-view landmark along its ray next to a stereo frame ...
   depth_sigma_growth_mm: 5.0     # ... growing by this much per frame from the track's nearest stereo frame
+  from_size: false               # true: further from stereo, or in a track never seen in stereo, depth from
+                                 # the hand's size in the image (its link lengths); off by default: its errors
+                                 # (median 50-170 mm on renders) make ghosts (README "One-view hands")
+  size_sigma_track: 0.07         # relative uncertainty of that size (its depth_sigma_mm) by where the lengths
+  size_sigma_person: 0.08        # come from: the track's stereo frames, the person's other hand, the
+  size_sigma_session: 0.12       # session's other hands, MediaPipe's world landmarks (README "One-view hands")
+  size_sigma_mediapipe: 0.2
                                  # (from the view that fits the track best): +0-3 % recall, no more ghosts
 
 # Short gaps of a track between two reconstructed frames are filled by linear interpolation

@@ -147,6 +147,8 @@ properties:
       merge_overlapping: {type: boolean, default: true}
       merge_min_agreement: {type: number, minimum: 0, maximum: 1, default: 0.6}
       extend_backward: {type: boolean, default: true}
+      one_view_tracks: {type: boolean, default: true}
+      one_view_min_frames: {type: integer, minimum: 1, default: 25}
       forearm_mm: {type: number, minimum: 0, default: 250.0}
       side_evidence_scale: {type: number, exclusiveMinimum: 0, default: 0.15}
       side_label_weight: {type: number, minimum: 0, default: 0.5}
@@ -197,6 +199,11 @@ properties:
       from_failed_stereo: {type: boolean, default: true}
       depth_sigma_mm: {type: number, exclusiveMinimum: 0, default: 8.0}
       depth_sigma_growth_mm: {type: number, minimum: 0, default: 5.0}
+      from_size: {type: boolean, default: false}
+      size_sigma_track: {type: number, exclusiveMinimum: 0, default: 0.07}
+      size_sigma_person: {type: number, exclusiveMinimum: 0, default: 0.08}
+      size_sigma_session: {type: number, exclusiveMinimum: 0, default: 0.12}
+      size_sigma_mediapipe: {type: number, exclusiveMinimum: 0, default: 0.2}
     additionalProperties: false
   interpolation:
     type: object
