@@ -9,13 +9,18 @@ that hand are removed:
   hand, or further down :data:`hands3d.reconstruction.mono_size.SIZE_SOURCES`);
 - ``late``: from frame ``--late-from`` on, so the track was seen in stereo before (its own size).
 
-Each variant is reconstructed with the run's settings and `mono.from_size` on (`--without-size`: as the run).
-Printed per variant and in all: the recall of the hidden hand over the frames the remaining camera detected it
-in, its median 3D error (mean joint distance), split by frames from the track's nearest stereo frame, the
-fraction of its landmarks whose true error along the ray lies within +-1 stated depth_sigma_mm, and the
-physical bound: the median depth error of the same placement (:func:`hands3d.geometry.size_depth.place_shape`)
-given the TRUE 3D hand and its exact projections plus independent Gaussian noise of MediaPipe's measured 2D
-error on this session.
+Then the same hiding end to end, with the workflow's own association (``one_view_tracks`` on and off): the
+hidden detections are removed from the landmarks table, and association, reconstruction (``mono.from_size``
+on and off with it) and the evaluation rerun; printed: the session's recall over detected hand-frames, ghost
+rate, IDs per hand, person and side accuracy, stereo and one-view MPJPE.
+
+Each variant of the first part is reconstructed with the run's settings and `mono.from_size` on (`--without-
+size`: as the run). Printed per variant and in all: the recall of the hidden hand over the frames the
+remaining camera detected it in, its median 3D error (mean joint distance), split by frames from the track's
+nearest stereo frame, the fraction of its landmarks whose true error along the ray lies within +-1 stated
+depth_sigma_mm, and the physical bound: the median depth error of the same placement
+(:func:`hands3d.geometry.size_depth.place_shape`) given the TRUE 3D hand and its exact projections plus
+independent Gaussian noise of MediaPipe's measured 2D error on this session.
 
     python -m hands3d.analysis.one_view_study --workdir RUN --session s150
 """
@@ -113,6 +118,38 @@ def mediapipe_noise_px(landmarks, tracks: pd.DataFrame, truth, cameras: Sequence
     return float(np.mean(1.4826 * np.median(np.abs(d - np.median(d, axis=0)), axis=0)))
 
 
+EVALUATION_KEYS = ("recall_detected", "ghost_rate", "ids_per_gt_hand", "id_switches", "person_accuracy",
+                   "side_accuracy", "mpjpe_stereo_mm", "mpjpe_mono_mm")
+
+
+def end_to_end(run, oracle: pd.DataFrame, params: ReconstructionParams) -> pd.DataFrame:
+    """One row per (hidden hand, camera, one-view on/off): the evaluation's figures with the detections of that hand
+    in that camera removed from the landmarks; the first rows hide nothing."""
+    from hands3d.association.associate import associate
+    from hands3d.association.params import AssociationParams
+    from hands3d.evaluation.metrics import evaluate
+    from hands3d.reconstruction.pipeline import reconstruct
+
+    association = AssociationParams.from_dict(run.config["association"])
+    cameras, landmarks = run.cameras, run.landmarks
+    variants = [(None, None)] + [(int(h), c.name) for h in sorted(oracle["hand_id"].unique()) for c in cameras]
+    rows = []
+    for hidden, name in variants:
+        tables = dict(landmarks)
+        if hidden is not None:
+            gone = oracle[(oracle["hand_id"] == hidden) & (oracle["camera"] == name)][["frame", "detection"]]
+            marked = landmarks[name].merge(gone.assign(gone=True), on=["frame", "detection"], how="left")
+            tables[name] = landmarks[name][marked["gone"].isna().to_numpy()].reset_index(drop=True)
+        for one_view in (False, True):
+            tracks = associate(tables, cameras, replace(association, one_view_tracks=one_view))
+            hands3d, _ = reconstruct(tables, tracks, cameras,
+                                     replace(params, mono=replace(params.mono, from_size=one_view)))
+            metrics = evaluate(hands3d, run.ground_truth, cameras, landmarks=tables)
+            rows.append({"hand": "none" if hidden is None else hidden, "hidden_from": name or "-",
+                         "one_view": one_view, **{k: metrics.get(k) for k in EVALUATION_KEYS}})
+    return pd.DataFrame(rows)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--workdir", required=True, help="working directory of a finished run with ground truth")
@@ -163,6 +200,8 @@ def main() -> None:
         bins = pd.cut(errs["distance"], [0, 2, 4, 8, 12, 50, np.inf], right=True)
         print("\none-view error by frames from the track's nearest stereo frame (inf: never seen in stereo):")
         print(errs.groupby(["variant", bins], observed=True)["error_mm"].agg(["size", "median"]).to_string())
+        print("\nend to end, association included (one_view: association.one_view_tracks and mono.from_size):")
+        print(end_to_end(run, oracle, params).to_string(index=False))
 
 
 if __name__ == "__main__":
