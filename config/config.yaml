@@ -229,6 +229,14 @@ smoothing:
   mono_lateral_sigma_mm: 5.0     # noise of a mono landmark across its camera ray ...
   mono_depth_sigma_mm: 50.0      # ... and along it (the neighbours' stereo frames then fix its depth)
 
+# Each track's side decided again from its final 3D hands (hands3d.parquet; tracks.parquet keeps the association's):
+# its complete stereo hand-frames vote with their chirality; one person, one left and one right hand.
+sides:
+  enabled: true
+  evidence_scale: 0.15           # chirality giving one full vote for one hand-frame
+  min_evidence: 3.0              # votes for the other side a track needs to be relabelled
+  max_overlap: 0.1               # share of frames two tracks of one person may share on one side
+
 # Ground-truth evaluation, where the sheet names a ground_truth file.
 evaluation:
   match_threshold: 100.0         # mm; a reconstructed and a true hand further apart are not a match

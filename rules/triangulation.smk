@@ -1,5 +1,6 @@
 # Undistortion, confidence-weighted DLT, refinement through the full lens model, filtering; constant bone
-# lengths per track, one-view (mono) hands, short gaps, temporal smoothing (hands3d_raw: before smoothing).
+# lengths per track, one-view (mono) hands, short gaps, temporal smoothing (hands3d_raw: before smoothing),
+# each track's side from its final 3D hands.
 
 
 rule triangulate_hands:
@@ -21,6 +22,7 @@ rule triangulate_hands:
         mono=config["mono"],
         interpolation=config["interpolation"],
         smoothing=config["smoothing"],
+        sides=config["sides"],
         code=CODE["triangulation"],
     log:
         "logs/triangulate_hands/{session}.log",

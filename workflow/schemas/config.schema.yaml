@@ -226,6 +226,15 @@ properties:
       mono_lateral_sigma_mm: {type: number, exclusiveMinimum: 0, default: 5.0}
       mono_depth_sigma_mm: {type: number, exclusiveMinimum: 0, default: 50.0}
     additionalProperties: false
+  sides:
+    type: object
+    default: {}
+    properties:
+      enabled: {type: boolean, default: true}
+      evidence_scale: {type: number, exclusiveMinimum: 0, default: 0.15}
+      min_evidence: {type: number, minimum: 0, default: 3.0}
+      max_overlap: {type: number, minimum: 0, maximum: 1, default: 0.1}
+    additionalProperties: false
   evaluation:
     type: object
     default: {}

@@ -11,7 +11,7 @@ from hands3d.settings import Settings
 #: Levenberg-Marquardt iterations of the whole-hand fits (bones, mono, bone restoration)
 HAND_ITERATIONS = 30
 #: the config sections the reconstruction is set up from
-SECTIONS = ("triangulation", "filtering", "bones", "mono", "interpolation", "smoothing")
+SECTIONS = ("triangulation", "filtering", "bones", "mono", "interpolation", "smoothing", "sides")
 
 
 def _positive(value: float) -> bool:
@@ -153,6 +153,22 @@ class SmoothingParams(Settings, section="smoothing"):
 
 
 @dataclass(frozen=True)
+class SideParams(Settings, section="sides"):
+    """Config section `sides`: each track's side decided again from its final 3D hands
+    (:mod:`hands3d.reconstruction.sides`)."""
+
+    enabled: bool = True
+    evidence_scale: float = 0.15  # chirality giving one full vote for one stereo hand-frame
+    min_evidence: float = 3.0  # votes for the other side a track needs to be relabelled
+    max_overlap: float = 0.1  # share of frames two tracks of one person may have in common on one side
+
+    def __post_init__(self) -> None:
+        self._check("evidence_scale", _positive, "> 0")
+        self._check("min_evidence", lambda v: v >= 0, ">= 0")
+        self._check("max_overlap", lambda v: 0 <= v <= 1, "in [0, 1]")
+
+
+@dataclass(frozen=True)
 class ReconstructionParams:
     """Every setting of the reconstruction, one config section each (defaults: the full reconstruction)."""
 
@@ -162,6 +178,7 @@ class ReconstructionParams:
     mono: MonoParams = field(default_factory=MonoParams)
     interpolation: InterpolationParams = field(default_factory=InterpolationParams)
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
+    sides: SideParams = field(default_factory=SideParams)
 
     @classmethod
     def from_sections(cls, sections: Mapping[str, Mapping[str, Any] | None]) -> "ReconstructionParams":
@@ -199,6 +216,7 @@ class ReconstructionParams:
 
 
 _SECTION_TYPES = {"triangulation": TriangulationParams, "filtering": FilterParams, "bones": BoneParams,
-                  "mono": MonoParams, "interpolation": InterpolationParams, "smoothing": SmoothingParams}
+                  "mono": MonoParams, "interpolation": InterpolationParams, "smoothing": SmoothingParams,
+                  "sides": SideParams}
 #: the steps that can be switched off
 OPTIONAL_STEPS = ("bones", "mono", "interpolation", "smoothing")

@@ -11,7 +11,8 @@ reconstructed hand-frames so far and returns them, extended or refined:
    the track's bone lengths, a prior from its nearest stereo frames and MediaPipe's bone directions;
 4. interpolation (:mod:`hands3d.reconstruction.interpolation`): short gaps between two stereo hand-frames;
 5. smoothing (:mod:`hands3d.reconstruction.smoothing`): every track over its runs of consecutive frames,
-   bone lengths restored afterwards; the points before it are kept (``hands3d_raw.parquet``).
+   bone lengths restored afterwards; the points before it are kept (``hands3d_raw.parquet``);
+6. sides (:mod:`hands3d.reconstruction.sides`): each track's side decided again from its final stereo hands.
 
 Every step has the signature ``step(hands, observations, cameras, params) -> hands`` and is switched off by
 its section's ``enabled: false`` (stereo always runs); with every other step off the result is stereo only.
@@ -39,6 +40,7 @@ from hands3d.reconstruction.bones import bones
 from hands3d.reconstruction.interpolation import interpolation
 from hands3d.reconstruction.mono import mono
 from hands3d.reconstruction.params import ReconstructionParams
+from hands3d.reconstruction.sides import final_sides
 from hands3d.reconstruction.smoothing import smoothing
 from hands3d.reconstruction.state import HandObservations, Hands, gather_observations
 from hands3d.reconstruction.stereo import errors_table, stereo, unfiltered_errors
@@ -55,6 +57,7 @@ STEPS: tuple[tuple[str, Step], ...] = (
     ("mono", mono),
     ("interpolation", interpolation),
     ("smoothing", smoothing),
+    ("sides", final_sides),
 )
 
 
