@@ -219,7 +219,7 @@ def test_lean_moves_torso_and_both_hands_towards_the_table_centre():
 # ---------------------------------------------------------------------------------------- rendering
 
 
-def test_hidden_hand_is_not_drawn_in_its_camera_and_keeps_its_ground_truth():
+def test_hidden_hand_and_its_forearm_are_not_drawn_in_its_camera_and_keep_their_ground_truth():
     base = sample_scenario(3, 2)
     key, camera = (0, "Right"), 1
     others = tuple(e for e in base.events if e.kind != "hidden")
@@ -239,10 +239,17 @@ def test_hidden_hand_is_not_drawn_in_its_camera_and_keeps_its_ground_truth():
     px = np.round(uv[inside]).astype(int)
     changed = np.abs(fa[px[:, 1], px[:, 0]].astype(int) - fb[px[:, 1], px[:, 0]].astype(int)).max(axis=1) > 12
     assert changed.mean() > 0.6  # most landmarks now show what was behind the hand
+    # the forearm goes too (no handless sleeve for MediaPipe to find a hand on): changes only around hand and forearm
+    elbow = project(a.rig.scene_to_world(a.motion.hands[key].elbow_mm[:1]), a.rig.cameras[camera])
+    region = np.vstack([uv[inside], elbow])
     diff = np.abs(fa.astype(int) - fb.astype(int)).max(axis=2) > 12
     ys, xs = np.nonzero(diff)
-    assert np.all((xs > uv[inside, 0].min() - 80) & (xs < uv[inside, 0].max() + 80))  # only around the hand
-    assert np.all((ys > uv[inside, 1].min() - 80) & (ys < uv[inside, 1].max() + 80))
+    assert np.all((xs > region[:, 0].min() - 80) & (xs < region[:, 0].max() + 80))
+    assert np.all((ys > region[:, 1].min() - 80) & (ys < region[:, 1].max() + 80))
+    wrist = uv[0]
+    halfway = np.round(wrist + 0.5 * (elbow[0] - wrist)).astype(int)  # the middle of the forearm, if in view
+    if 0 <= halfway[0] < 1280 and 0 <= halfway[1] < 720:
+        assert diff[max(halfway[1] - 3, 0):halfway[1] + 4, max(halfway[0] - 3, 0):halfway[0] + 4].any()
 
 
 #: sha256 of the first 3 frames (FC1, FC2) and of the ground truth's X, Y, Z of seed 11, computed on main

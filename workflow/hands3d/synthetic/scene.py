@@ -642,8 +642,11 @@ def render_room(rays_cam: np.ndarray, R: np.ndarray, T: np.ndarray, appearance: 
     return np.clip(colour, 0, 255), depth.astype(np.float32)
 
 
-def arm_solids(motion: SceneMotion, frame: int, appearance: Appearance) -> "Solids":
-    """Sleeved fore- and upper arms of both persons at ``frame`` (scene frame)."""
+def arm_solids(motion: SceneMotion, frame: int, appearance: Appearance,
+               without_forearms: frozenset[tuple[int, str]] = frozenset()) -> "Solids":
+    """Sleeved fore- and upper arms of both persons at ``frame`` (scene frame); the forearms of the hands in
+    `without_forearms` (hidden from the camera being drawn) left out, so that no handless sleeve ends where the
+    hand would be (MediaPipe finds "hands" on such stumps)."""
     from hands3d.synthetic.render import Solids
 
     solids = Solids()
@@ -656,7 +659,8 @@ def arm_solids(motion: SceneMotion, frame: int, appearance: Appearance) -> "Soli
         shoulder = hand.shoulder_mm[frame]
         k = appearance.arm_scale[person]
         forearm = np.append(appearance.skin[person], 0.06) if appearance.short_sleeves[person] else cloth
-        solids.add_cones(cuff, elbow, 34.0 * k, 46.0 * k, forearm)
+        if (person, side) not in without_forearms:
+            solids.add_cones(cuff, elbow, 34.0 * k, 46.0 * k, forearm)
         solids.add_cones(elbow, shoulder, 46.0 * k, 56.0 * k, cloth)
     return solids
 

@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 #: bumped whenever the rendered output of a given seed changes
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"  # 2: a hidden hand's forearm is hidden with it
 NOISE_SIGMA = 2.2
 #: light direction in the scene frame (towards the light): above, slightly behind the cameras
 LIGHT_SCENE = np.array([-0.25, -0.45, 1.0])
@@ -101,9 +101,11 @@ class SessionRenderer:
     def cameras(self) -> tuple[Camera, ...]:
         return self.rig.cameras
 
-    def arm_solids(self, frame: int) -> Solids:
-        """Sleeved arms at ``frame``, scene frame (rendered at half resolution)."""
-        return arm_solids(self.motion, frame, self.appearance)
+    def arm_solids(self, frame: int, camera_index: int | None = None) -> Solids:
+        """Sleeved arms at ``frame``, scene frame (rendered at half resolution); without the forearms of the hands
+        hidden from camera ``camera_index``."""
+        hidden = frozenset() if camera_index is None else frozenset(self.hidden_hands(camera_index))
+        return arm_solids(self.motion, frame, self.appearance, hidden)
 
     def hidden_hands(self, camera_index: int) -> set[tuple[int, str]]:
         """The hands the scenario leaves out of this camera's images (their ground truth is unchanged)."""
@@ -144,7 +146,7 @@ class SessionRenderer:
         pad = 64
         noise_field = np.clip(np.round(rng.normal(0.0, NOISE_SIGMA, (h + pad, w + pad, 3))), -8, 8).astype(np.int16)
         for frame in range(self.motion.n_frames):
-            coarse = self.arm_solids(frame)
+            coarse = self.arm_solids(frame, camera_index)
             if leaning:  # a leaning torso moves: drawn every frame with the sleeves
                 coarse.extend(torso_solids(self.motion, self.appearance, leaning, frame))
             canvas = raster.render(self.solids(frame, camera_index).transformed(R, T), coarse.transformed(R, T))
