@@ -45,6 +45,18 @@ refinement:
   max_disagreement_deg: 0.1   # the first and second half of the points, refined alone, must give every
   max_disagreement_mm: 2.0    # camera within these of each other, or the cameras are kept
   seed: 0                # of the draw of the points
+  # Drift detection (README, "Calibration refinement"): each camera's rotation relative to camera 1, per window
+  # of frames, from the epipolar geometry of the same landmarks; a step or a trend in it is reported in
+  # calibration_refinement.json ("drift") and the report figure.
+  drift: true
+  drift_window_frames: 25      # frames per window
+  drift_stride_frames: null    # a window every this many frames; null: half a window
+  drift_min_points: 100        # fewer landmarks seen by camera 1 and the camera in a window: no estimate
+  drift_min_deg: 0.3           # a smaller step (or trend over the session) of a camera's rotation is not reported
+  drift_threshold: 30.0        # of the step's and the trend's likelihood-ratio statistic (chi-square, 3 dof)
+  drift_floor_deg: 0.01        # added to every window's rotation sigma
+  segments: false              # a bump found: the cameras also adjusted on each side of it alone (reported
+                               # only; triangulation reads the one refined calibration)
 
 # Persons first (results/{session}/bodies/{camera}.parquet): up to max_persons bodies per camera, each
 # followed by its own MediaPipe Holistic on its own region of the frame; each body's hands come from crops

@@ -19,7 +19,8 @@ from tinyrun import CAMERAS, SESSION, copy_run, planned_jobs, snakemake
 pytestmark = pytest.mark.slow
 
 REPORT_KEYS = {"session", "cameras", "mode", "decision", "reason", "points", "candidate_points", "iterations",
-               "condition", "robust_cost", "reprojection_error_px", "baseline_mm", "params", "halves_disagreement"}
+               "condition", "robust_cost", "reprojection_error_px", "baseline_mm", "params", "halves_disagreement",
+               "drift"}
 
 
 def configure(workdir: Path, **sections) -> None:
@@ -48,6 +49,7 @@ def test_the_refined_cameras_are_written_reported_and_triangulated_with(tmp_path
     snakemake(workdir, f"results/{SESSION}/hands3d.parquet")
     report = json.loads((results / "calibration_refinement.json").read_text())
     assert set(report) == REPORT_KEYS
+    assert report["drift"]["detected"] in ("bump", "drift", "none") and set(report["drift"]["cameras"]) == {CAMERAS[1]}
     assert report["decision"] in ("refined", "kept") and report["mode"] == "extrinsics"
     assert set(report["cameras"]) == set(CAMERAS)
     for change in report["cameras"].values():

@@ -58,6 +58,14 @@ properties:
       max_disagreement_deg: {type: number, exclusiveMinimum: 0, default: 0.1}
       max_disagreement_mm: {type: number, exclusiveMinimum: 0, default: 2.0}
       seed: {type: integer, minimum: 0, default: 0}
+      drift: {type: boolean, default: true}
+      drift_window_frames: {type: integer, minimum: 2, default: 25}
+      drift_stride_frames: {type: [integer, "null"], minimum: 1, default: null}
+      drift_min_points: {type: integer, minimum: 3, default: 100}
+      drift_min_deg: {type: number, minimum: 0, default: 0.3}
+      drift_threshold: {type: number, exclusiveMinimum: 0, default: 30.0}
+      drift_floor_deg: {type: number, exclusiveMinimum: 0, default: 0.01}
+      segments: {type: boolean, default: false}
     additionalProperties: false
   bodies:
     type: object

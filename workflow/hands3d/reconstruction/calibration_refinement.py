@@ -20,6 +20,7 @@ import pandas as pd
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.refinement import MODES, BundleResult, bundle_adjust, rotation_angle_deg
 from hands3d.geometry.triangulation import LOSSES, reprojection_errors, triangulate
+from hands3d.reconstruction.drift import detect_drift
 from hands3d.reconstruction.state import gather_observations
 from hands3d.settings import Settings
 from hands3d.skeleton import N_LANDMARKS
@@ -43,6 +44,14 @@ class RefinementParams(Settings, section="refinement"):
     max_disagreement_deg: float = 0.1  # the first and second half of the points refined alone must agree on
     max_disagreement_mm: float = 2.0  # every camera's rotation and centre within these, or the cameras are kept
     seed: int = 0
+    drift: bool = True  # per-window pose changes and a change-point test (hands3d.reconstruction.drift)
+    drift_window_frames: int = 25
+    drift_stride_frames: int | None = None  # None: half a window
+    drift_min_points: int = 100  # a window with fewer landmarks seen by camera 1 and the camera: no estimate
+    drift_min_deg: float = 0.3  # a smaller step or trend of a camera's rotation is not reported
+    drift_threshold: float = 30.0  # of the step's and the trend's likelihood-ratio statistics
+    drift_floor_deg: float = 0.01  # added to every window's rotation sigma (exact data)
+    segments: bool = False  # a detected bump: the cameras also adjusted on each side alone (reported)
 
     def __post_init__(self) -> None:
         if self.loss not in LOSSES:
@@ -51,6 +60,12 @@ class RefinementParams(Settings, section="refinement"):
             raise ValueError("refinement.max_points and refinement.min_points must be >= 1")
         if not self.loss_scale_px > 0.0:
             raise ValueError(f"refinement.loss_scale_px must be > 0, got {self.loss_scale_px}")
+        self._check("drift_window_frames", lambda x: x >= 2, ">= 2")
+        self._check("drift_stride_frames", lambda x: x >= 1, ">= 1", optional=True)
+        self._check("drift_min_points", lambda x: x >= 3, ">= 3")
+        self._check("drift_min_deg", lambda x: x >= 0.0, ">= 0")
+        self._check("drift_threshold", lambda x: x > 0.0, "> 0")
+        self._check("drift_floor_deg", lambda x: x > 0.0, "> 0")
 
 
 @dataclass(frozen=True)
@@ -62,22 +77,42 @@ class Refinement:
     report: dict[str, Any]
 
 
-def stereo_landmarks(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, cameras: Sequence[Camera],
-                     params: RefinementParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The candidate points: (points (N, 3) triangulated with `cameras`, pixels (N, V, 2), weights (N, V),
-    0 for a view not used, view errors (N, V) px, NaN where not used)."""
+@dataclass(frozen=True)
+class Candidates:
+    """The candidate landmarks: points (N, 3) triangulated with the given cameras, pixels (N, V, 2), weights
+    (N, V), 0 for a view not used, view errors (N, V) px, NaN where not used, frames (N,), in frame order."""
+
+    points: np.ndarray
+    pixels: np.ndarray
+    weights: np.ndarray
+    errors: np.ndarray
+    frames: np.ndarray
+
+
+def stereo_candidates(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, cameras: Sequence[Camera],
+                      params: RefinementParams) -> Candidates:
+    """The confident stereo landmarks of every tracked hand-frame (module docstring), with their frames."""
     obs = gather_observations(landmarks, tracks, cameras)
     n_views = len(cameras)
     _, weights = obs.view_weights(params.min_confidence)
     pixels = obs.pixels.reshape(-1, n_views, 2)
     weights = np.repeat(weights, N_LANDMARKS, axis=0)
+    frames = np.repeat(obs.keys["frame"].to_numpy(dtype=np.int64), N_LANDMARKS)
     if not len(pixels):
-        return np.zeros((0, 3)), pixels, weights, np.zeros((0, n_views))
+        return Candidates(np.zeros((0, 3)), pixels, weights, np.zeros((0, n_views)), frames)
     result = triangulate(pixels, weights, cameras)
     keep = (result.n_views >= 2) & np.isfinite(result.points).all(axis=1)
     keep &= result.reprojection_error_px <= params.max_reprojection_error_px
     weights = np.where(result.views_used, weights, 0.0)
-    return result.points[keep], pixels[keep], weights[keep], result.view_errors_px[keep]
+    return Candidates(result.points[keep], pixels[keep], weights[keep], result.view_errors_px[keep], frames[keep])
+
+
+def stereo_landmarks(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, cameras: Sequence[Camera],
+                     params: RefinementParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The candidate points: (points (N, 3) triangulated with `cameras`, pixels (N, V, 2), weights (N, V),
+    0 for a view not used, view errors (N, V) px, NaN where not used)."""
+    c = stereo_candidates(landmarks, tracks, cameras, params)
+    return c.points, c.pixels, c.weights, c.errors
 
 
 def sample(n: int, max_points: int, seed: int) -> np.ndarray:
@@ -94,7 +129,8 @@ def refine_cameras(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, 
     if mode not in MODES:
         raise ValueError(f"calibration.refine must be one of {MODES} to refine, got {mode!r}")
     cameras = list(cameras)
-    points, pixels, weights, errors = stereo_landmarks(landmarks, tracks, cameras, params)
+    candidates = stereo_candidates(landmarks, tracks, cameras, params)
+    points, pixels, weights, errors = candidates.points, candidates.pixels, candidates.weights, candidates.errors
     chosen = sample(len(points), params.max_points, params.seed)
     result = bundle_adjust(points[chosen], pixels[chosen], weights[chosen], cameras, mode=mode, loss=params.loss,
                            loss_scale_px=params.loss_scale_px, max_iterations=params.max_iterations,
@@ -115,6 +151,8 @@ def refine_cameras(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, 
     after = reprojection_errors(result.points, pixels[chosen], weights[chosen] > 0.0, result.cameras)
     out = report(cameras, result, mode, errors[chosen], after, len(points), params)
     out["halves_disagreement"] = disagreement
+    if params.drift:
+        out["drift"] = detect_drift(candidates, cameras, params, mode)
     return Refinement(result.cameras, out)
 
 

@@ -1,0 +1,112 @@
+"""Drift detection: a camera turned mid-session found and placed at its frame, nothing found without a turn,
+a slow drift told from a bump, the stated uncertainty against the scatter over noise seeds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hands3d.geometry.projection import project
+from hands3d.geometry.refinement import apply_increment, rotation_exp
+from hands3d.reconstruction.calibration_refinement import Candidates, RefinementParams
+from hands3d.reconstruction.drift import detect_drift
+
+from fixtures import ring_rig, udiva_like_rig
+
+N_FRAMES, BUMP_FRAME, PER_FRAME = 300, 100, 30
+#: camera 2 turns by 1 deg about this axis (its own frame)
+AXIS = np.array([0.3, -0.8, 0.5]) / np.linalg.norm([0.3, -0.8, 0.5])
+
+
+def rigs():
+    return {"two cameras": (udiva_like_rig(), np.array([0.0, 0.0, 1500.0])),
+            "three cameras": (ring_rig(3), np.array([0.0, 0.0, 900.0]))}
+
+
+def session(cameras, target, turn_deg, noise_px=0.0, seed=0, slow=False, bump_frame=BUMP_FRAME):
+    """Candidates of N_FRAMES frames of PER_FRAME points in a 600 mm cube around `target`: camera 2 turned by
+    `turn_deg` about AXIS from `bump_frame` on (or, `slow`, linearly from 0 to `turn_deg` over the session)."""
+    rng = np.random.default_rng(seed)
+    frames = np.repeat(np.arange(N_FRAMES), PER_FRAME)
+    points = target + rng.uniform(-300.0, 300.0, (frames.size, 3))
+    pixels = np.stack([project(points, c) for c in cameras], axis=1)
+    if slow:
+        angles = turn_deg * frames / (N_FRAMES - 1)
+    else:
+        angles = np.where(frames >= bump_frame, turn_deg, 0.0)
+    for angle in np.unique(angles):
+        if angle == 0.0:
+            continue
+        rows = angles == angle
+        turned = apply_increment(cameras[1], np.r_[np.radians(angle) * AXIS, np.zeros(4)])
+        pixels[rows, 1] = project(points[rows], turned)
+    pixels = pixels + rng.normal(0.0, noise_px, pixels.shape) if noise_px else pixels
+    weights = np.ones(pixels.shape[:2])
+    return Candidates(points, pixels, weights, np.zeros(pixels.shape[:2]), frames)
+
+
+@pytest.mark.parametrize("name", ["two cameras", "three cameras"])
+@pytest.mark.parametrize("bump_frame", [BUMP_FRAME, 137])
+def test_a_bump_of_one_degree_is_found_at_its_frame(name, bump_frame):
+    cameras, target = rigs()[name]
+    drift = detect_drift(session(cameras, target, 1.0, bump_frame=bump_frame), cameras, RefinementParams())
+    assert drift["detected"] == "bump" and drift["camera"] == cameras[1].name
+    assert abs(drift["change_frame"] - bump_frame) <= 2
+    report = drift["cameras"][cameras[1].name]
+    assert report["step_deg"] == pytest.approx(1.0, abs=1e-6)
+    for window in report["windows"]:
+        if window["stop"] <= bump_frame:
+            assert window["rotation_deg"] < 1e-6
+        elif window["start"] >= bump_frame:
+            assert window["rotation_deg"] == pytest.approx(1.0, abs=1e-6)
+            assert np.allclose(window["rotation_vector_deg"], AXIS, atol=1e-6)
+    for other in cameras[2:]:  # a camera that stayed
+        assert drift["cameras"][other.name]["detected"] == "none"
+        assert max(w["rotation_deg"] for w in drift["cameras"][other.name]["windows"]) < 1e-6
+
+
+@pytest.mark.parametrize("name", ["two cameras", "three cameras"])
+def test_no_bump_nothing_detected(name):
+    cameras, target = rigs()[name]
+    drift = detect_drift(session(cameras, target, 0.0), cameras, RefinementParams())
+    assert drift["detected"] == "none" and drift["change_frame"] is None
+    assert max(w["rotation_deg"] for w in drift["cameras"][cameras[1].name]["windows"]) < 1e-6
+
+
+@pytest.mark.parametrize("seed", [11, 12, 13, 14, 15])
+def test_noise_alone_gives_no_false_alarm_and_a_bump_is_still_found(seed):
+    cameras, target = rigs()["two cameras"]
+    quiet = detect_drift(session(cameras, target, 0.0, noise_px=2.0, seed=seed), cameras, RefinementParams())
+    assert quiet["detected"] == "none"
+    bumped = detect_drift(session(cameras, target, 1.0, noise_px=2.0, seed=seed), cameras, RefinementParams())
+    assert bumped["detected"] == "bump" and abs(bumped["change_frame"] - BUMP_FRAME) <= 2
+
+
+@pytest.mark.parametrize("name", ["two cameras", "three cameras"])
+def test_a_slow_drift_is_reported_as_drift(name):
+    cameras, target = rigs()[name]
+    drift = detect_drift(session(cameras, target, 1.0, slow=True), cameras, RefinementParams())
+    assert drift["detected"] == "drift" and drift["camera"] == cameras[1].name
+    assert drift["cameras"][cameras[1].name]["trend_deg"] == pytest.approx(1.0, abs=0.05)
+
+
+def test_the_stated_sigma_matches_the_scatter_over_noise_seeds():
+    cameras, target = rigs()["two cameras"]
+    estimates, sigmas = [], []
+    for seed in range(40):
+        windows = detect_drift(session(cameras, target, 0.0, noise_px=2.0, seed=100 + seed), cameras,
+                               RefinementParams())["cameras"]["FC2"]["windows"]
+        estimates.append([w["rotation_vector_deg"] for w in windows])
+        sigmas.append([w["rotation_vector_sigma_deg"] for w in windows])
+    ratio = np.mean(sigmas, axis=0) / np.std(estimates, axis=0)  # (windows, 3)
+    assert 0.7 < ratio.min() and ratio.max() < 1.4, ratio
+
+
+def test_the_turned_camera_is_recovered_as_its_rotation():
+    # the estimator's convention: the window's rotation turns the given camera into the true one
+    cameras, target = rigs()["two cameras"]
+    drift = detect_drift(session(cameras, target, 1.0), cameras, RefinementParams())
+    last = drift["cameras"]["FC2"]["windows"][-1]
+    turned = rotation_exp(np.radians(last["rotation_vector_deg"])) @ cameras[1].R
+    truth = apply_increment(cameras[1], np.r_[np.radians(1.0) * AXIS, np.zeros(4)]).R
+    assert np.abs(turned - truth).max() < 1e-8
