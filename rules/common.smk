@@ -48,7 +48,7 @@ CODE = {
         "association": ["associate_hands"],
         "refinement": ["refine_calibration"],
         "triangulation": ["triangulate_hands"],
-        "plots": ["plot_reprojection_error", "plot_hands"],
+        "plots": ["plot_reprojection_error", "plot_hands", "plot_calibration_refinement"],
         "overlays": ["overlay_video"],
         "exports": ["export_wide_csv", "export_trc"],
         "evaluation": ["evaluate_session", "summary"],
@@ -167,6 +167,8 @@ def all_outputs(wildcards):
         ],
         session=SESSIONS,
     )
+    if config["calibration"]["refine"] != "none":
+        outputs += expand("results/{session}/plots/calibration_refinement.png", session=SESSIONS)
     if config["overlays"]["enabled"]:
         outputs += overlay_files(SESSIONS)
     if config["exports"]["csv"]:

@@ -59,3 +59,25 @@ rule plot_hands:
     threads: 1
     script:
         "../scripts/plot_hands.py"
+
+
+# Only with calibration.refine on: the refinement report's drift section as a figure.
+rule plot_calibration_refinement:
+    input:
+        report="results/{session}/calibration_refinement.json",
+    output:
+        report(
+            "results/{session}/plots/calibration_refinement.png",
+            caption="../workflow/report/calibration_refinement.rst",
+            category="{session}",
+            subcategory="Calibration refinement",
+        ),
+    params:
+        code=CODE["plots"],
+    log:
+        "logs/plot_calibration_refinement/{session}.log",
+    benchmark:
+        "benchmarks/plot_calibration_refinement/{session}.tsv"
+    threads: 1
+    script:
+        "../scripts/plot_calibration_refinement.py"

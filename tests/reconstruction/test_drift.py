@@ -110,3 +110,17 @@ def test_the_turned_camera_is_recovered_as_its_rotation():
     turned = rotation_exp(np.radians(last["rotation_vector_deg"])) @ cameras[1].R
     truth = apply_increment(cameras[1], np.r_[np.radians(1.0) * AXIS, np.zeros(4)]).R
     assert np.abs(turned - truth).max() < 1e-8
+
+
+def test_the_report_figure_is_written_with_and_without_windows(tmp_path):
+    from hands3d.viz.plots import plot_calibration_refinement
+
+    cameras, target = rigs()["three cameras"]
+    report = {"decision": "kept", "reprojection_error_px": {"before": {"median": 1.0}, "after": {"median": 1.0}},
+              "drift": detect_drift(session(cameras, target, 1.0), cameras, RefinementParams())}
+    plot_calibration_refinement(report, tmp_path / "drift.png", "session s")
+    few = {"drift": detect_drift(session(cameras, target, 1.0), cameras, RefinementParams(drift_min_points=10**6))}
+    plot_calibration_refinement(few, tmp_path / "none.png")
+    for name in ("drift.png", "none.png"):
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(tmp_path.glob(".*"))

@@ -330,3 +330,55 @@ def plot_depth_sigma_calibration(points: pd.DataFrame, path: str | Path, title: 
     if title:
         fig.suptitle(title)
     _save(fig, path)
+
+
+def plot_calibration_refinement(report: dict, path: str | Path, title: str = "") -> None:
+    """The calibration refinement report (calibration_refinement.json) as a figure: per non-reference camera,
+    its per-window rotation change (deg) and centre change (mm) relative to the given calibration with their
+    standard deviations, the detected change frame marked, and the windows' median epipolar residual with the
+    given cameras and with the window's own rotation; the refinement's reprojection error before and after in
+    the title."""
+    drift = report.get("drift") or {}
+    cameras = [c for c, d in drift.get("cameras", {}).items() if any("rotation_deg" in w for w in d["windows"])]
+    error = report.get("reprojection_error_px", {})
+    before, after = (error.get(k, {}).get("median") for k in ("before", "after"))
+    heading = (f"{title}: " if title else "") + f"refinement {report.get('decision', '?')}"
+    if before is not None and after is not None:
+        heading += f", median reprojection error {before:.2f} -> {after:.2f} px"
+    heading += f"\ndrift: {drift.get('detected', 'not run')}"
+    if drift.get("change_frame") is not None:
+        heading += f" of {drift['camera']} at frame {drift['change_frame']}"
+    if not cameras:
+        _nothing(path, "no window had enough landmarks for a drift estimate (or drift detection is off)", heading)
+        return
+    fig, axes = plt.subplots(3, len(cameras), figsize=(10 * len(cameras), 9), constrained_layout=True,
+                             squeeze=False)
+    for column, name in enumerate(cameras):
+        camera = drift["cameras"][name]
+        rows = [w for w in camera["windows"] if "rotation_deg" in w]
+        centre = np.array([0.5 * (w["start"] + w["stop"] - 1) for w in rows])
+        half = np.array([0.5 * (w["stop"] - w["start"]) for w in rows])
+        panels = [("rotation_deg", "rotation_sigma_deg", "rotation change (deg)", "tab:blue"),
+                  ("centre_change_mm", "centre_sigma_mm", "centre change (mm, baseline kept)", "tab:green")]
+        for ax, (key, sigma, label, colour) in zip(axes[:2, column], panels):
+            ax.errorbar(centre, [w[key] for w in rows], yerr=[w[sigma] for w in rows], xerr=half, fmt="o",
+                        color=colour, ms=4, lw=1, capsize=2)
+            ax.set_ylabel(label)
+        axes[0, column].set_title(f"camera {name} relative to camera 1: {camera['detected']} "
+                                  f"(step {camera['step_deg']:.2f} deg, statistic {camera['step_statistic']:.3g}; "
+                                  f"trend {camera['trend_deg']:.2f} deg, {camera['trend_statistic']:.3g}; "
+                                  f"threshold {camera['threshold']:g})" if camera["step_deg"] is not None
+                                  and np.isfinite(camera["step_deg"]) else f"camera {name}: {camera['detected']}")
+        ax = axes[2, column]
+        ax.plot(centre, [w["residual_px"]["given"] for w in rows], "o-", color="tab:gray", ms=4,
+                label="given cameras")
+        ax.plot(centre, [w["residual_px"]["fitted"] for w in rows], "o-", color="tab:red", ms=4,
+                label="the window's own rotation")
+        ax.set_ylabel("median epipolar residual (px)")
+        ax.set_xlabel("frame (window centre; bars: the window and one standard deviation)")
+        ax.legend(fontsize=8)
+        for ax in axes[:, column]:
+            if camera["change_frame"] is not None:
+                ax.axvline(camera["change_frame"], color="k", ls="--", lw=1)
+    fig.suptitle(heading)
+    _save(fig, path)
