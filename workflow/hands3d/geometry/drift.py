@@ -8,7 +8,8 @@ to solve for. Camera v turned by w (its world-to-camera rotation R <- exp([w]x) 
 :func:`hands3d.geometry.refinement.apply_increment` applies it) sees its rays turned by -u in the world,
 u = R^T w; with ``translation=True`` the baseline direction turns too (the centre moves on the sphere around
 camera 0: the baseline length, the rig's scale, is kept). The increment is found by robust Gauss-Newton (IRLS,
-step halving) on sum c s^2 rho(r^2 / s^2).
+step halving; Newton's steps with the loss's curvature, floored at STEP_CURVATURE) on
+sum c s^2 rho(r^2 / s^2).
 
 **Its uncertainty** is the robust sandwich (H^-1 M H^-1) of that M-estimator: H the Gauss-Newton Hessian with
 the loss's curvature along the residual, M the outer products of the score summed per cluster (a frame: the
@@ -28,8 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hands3d.geometry.refinement import rotation_exp
+from hands3d.geometry.refinement import cross_rows, rotation_exp
 from hands3d.geometry.triangulation import robust_loss
+
+#: the Newton steps' curvature along a residual, at least this fraction of the IRLS weight (a loss whose
+#: curvature vanishes or turns negative far out, huber or cauchy, still gives a positive definite step)
+STEP_CURVATURE = 0.05
 
 __all__ = ["PoseChange", "rotation_log", "epipolar_normals", "fit_pose_change", "frame_costs", "ChangePoint",
            "change_point", "localise"]
@@ -50,7 +55,7 @@ def _tangent(b: np.ndarray) -> np.ndarray:
 
 def epipolar_normals(baseline: np.ndarray, d0: np.ndarray) -> np.ndarray:
     """(N, 3) unit normals of the epipolar planes through `baseline` (3,) and the rays `d0` (N, 3)."""
-    m = np.cross(baseline, d0)
+    m = cross_rows(np.broadcast_to(baseline, d0.shape), d0)
     return m / np.linalg.norm(m, axis=-1, keepdims=True)
 
 
@@ -78,15 +83,15 @@ def _residuals(d0: np.ndarray, dv: np.ndarray, baseline: np.ndarray, Q: np.ndarr
     """Residuals (N,) px and their Jacobian (N, 3 or 5) with respect to a left increment of the world ray
     rotation Q (rays Q dv) and, with translation, of the baseline direction in its tangent plane (per radian)."""
     rays = dv @ Q.T
-    m = np.cross(baseline, d0)
+    m = cross_rows(np.broadcast_to(baseline, d0.shape), d0)
     norm = np.linalg.norm(m, axis=-1)
     n = m / norm[:, None]
     r = focal * np.einsum("ni,ni->n", n, rays)
     # Q <- exp(-[e]x) Q: d r / d e = f (n x ray)
-    jac = [focal * np.cross(n, rays)]
+    jac = [focal * cross_rows(n, rays)]
     if translation:
-        d_b = focal * (np.cross(d0, rays) / norm[:, None]
-                       - (r / focal)[:, None] * np.cross(d0, n) / norm[:, None])
+        d_b = focal * (cross_rows(d0, rays) / norm[:, None]
+                       - (r / focal)[:, None] * cross_rows(d0, n) / norm[:, None])
         jac.append(d_b @ _tangent(baseline))
     return r, np.concatenate(jac, axis=1)
 
@@ -105,24 +110,27 @@ def _robust(r: np.ndarray, weights: np.ndarray, loss: str, scale: float, min_cur
 def fit_pose_change(d0: np.ndarray, dv: np.ndarray, weights: np.ndarray, clusters: np.ndarray,
                     baseline: np.ndarray, focal: float, *, translation: bool = False, loss: str = "soft_l1",
                     loss_scale_px: float = 2.0, max_iterations: int = 20, R_v: np.ndarray | None = None,
-                    tolerance: float = 1e-13) -> PoseChange:
+                    tolerance: float = 1e-13, step_tolerance: float = 1e-10) -> PoseChange:
     """Camera v's pose change from the world rays of landmarks seen by it and by camera 0 (module docstring).
 
     d0, dv: (N, 3) unit world rays of camera 0 and camera v with the given calibration; weights: (N,) > 0;
     clusters: (N,) integer cluster of each landmark (its frame) for the covariance; baseline: (3,) camera v's
     centre minus camera 0's (world units); focal: camera v's focal length (px) turning angles into pixels;
     R_v: camera v's given world-to-camera rotation (3, 3), to express the rotation in its frame (identity:
-    the world frame).
+    the world frame). Iterations stop when a step changes the cost by less than the relative `tolerance` or
+    no parameter by more than `step_tolerance` (rad; 1e-10 rad: 6e-9 deg).
     """
     length = float(np.linalg.norm(baseline))
     b = baseline / length
     Q = np.eye(3)
     n_params = 5 if translation else 3
     r, jac = _residuals(d0, dv, b, Q, focal, translation)
-    cost, omega, _ = _robust(r, weights, loss, loss_scale_px)
+    cost, omega, curvature = _robust(r, weights, loss, loss_scale_px, STEP_CURVATURE)
     iterations = 0
     for iterations in range(1, max_iterations + 1):
-        h = jac.T @ (omega[:, None] * jac)
+        # Newton's step with the loss's curvature along the residual: quadratic convergence where the IRLS
+        # weights alone (or the triangulation's clamp of the curvature) converge linearly
+        h = jac.T @ (curvature[:, None] * jac)
         step = -np.linalg.solve(h + 1e-12 * np.trace(h) * np.eye(n_params), jac.T @ (omega * r))
         for _ in range(30):
             Q_new = rotation_exp(-step[:3]) @ Q
@@ -131,14 +139,14 @@ def fit_pose_change(d0: np.ndarray, dv: np.ndarray, weights: np.ndarray, cluster
                 b_new = b + _tangent(b) @ step[3:]
                 b_new /= np.linalg.norm(b_new)
             r_new, jac_new = _residuals(d0, dv, b_new, Q_new, focal, translation)
-            cost_new, omega_new, _ = _robust(r_new, weights, loss, loss_scale_px)
+            cost_new, omega_new, curvature_new = _robust(r_new, weights, loss, loss_scale_px, STEP_CURVATURE)
             if cost_new <= cost:
                 break
             step = 0.5 * step
         else:
             break
-        converged = cost - cost_new <= tolerance * max(cost, 1e-300) or np.abs(step).max() < 1e-15
-        Q, b, r, jac, cost, omega = Q_new, b_new, r_new, jac_new, cost_new, omega_new
+        converged = cost - cost_new <= tolerance * max(cost, 1e-300) or np.abs(step).max() < step_tolerance
+        Q, b, r, jac, cost, omega, curvature = Q_new, b_new, r_new, jac_new, cost_new, omega_new, curvature_new
         if converged:
             break
     _, omega, curvature = _robust(r, weights, loss, loss_scale_px)

@@ -38,7 +38,7 @@ MODES = ("extrinsics", "extrinsics+focal")
 FULL = 7
 
 __all__ = ["MODES", "BundleResult", "bundle_adjust", "camera_basis", "apply_increment", "residual_jacobians",
-           "rotation_exp", "rotation_angle_deg"]
+           "cross_rows", "inverse_3x3", "rotation_exp", "rotation_angle_deg"]
 
 
 @dataclass(frozen=True)
@@ -171,7 +171,10 @@ def residual_jacobians(points: np.ndarray, pixels: np.ndarray, cameras: Sequence
         grad_camera = grad_world @ camera.R.T  # d pixel / d camera-frame point, (N, 2, 3)
         x_cam = camera.to_camera(points)  # (N, 3)
         full = np.empty((n, 2, FULL))
-        full[:, :, :3] = np.cross(x_cam[:, None, :], grad_camera)  # x_c = exp([w]x) R (X - C): -[x_c]x
+        # x_c = exp([w]x) R (X - C): d x_c / d w = -[x_c]x, so d pixel / d w = x_c x (d pixel / d x_c)
+        full[:, :, 0] = x_cam[:, 1, None] * grad_camera[:, :, 2] - x_cam[:, 2, None] * grad_camera[:, :, 1]
+        full[:, :, 1] = x_cam[:, 2, None] * grad_camera[:, :, 0] - x_cam[:, 0, None] * grad_camera[:, :, 2]
+        full[:, :, 2] = x_cam[:, 0, None] * grad_camera[:, :, 1] - x_cam[:, 1, None] * grad_camera[:, :, 0]
         full[:, :, 3:6] = -grad_world  # d x_c / dC = -R
         full[:, 0, 6] = u - camera.K[0, 2]
         full[:, 1, 6] = w - camera.K[1, 2]
@@ -205,13 +208,17 @@ def _cost(residuals: np.ndarray, weights: np.ndarray, loss: str, scale: float
 def _normal_equations(d_point: np.ndarray, d_camera: list[np.ndarray], bases: Sequence[np.ndarray],
                       residuals: np.ndarray, omega: np.ndarray, correction: np.ndarray):
     """Gauss-Newton blocks with IRLS weights `omega` (N, V) and the loss's `correction` (N, V) (:func:`_cost`):
-    Hpp (N, 3, 3), Hpc (N, 3, P), Hcc (P, P), gp (N, 3), gc (P,)."""
+    Hpp (N, 3, 3), Hpc (N, 3, P), Hcc (P, P), gp (N, 3), gc (P,). (Batched matrix products, not einsum: the
+    same sums, several times faster.)"""
     sizes = [b.shape[1] for b in bases]
-    n, n_params = d_point.shape[0], sum(sizes)
+    n, n_views = d_point.shape[:2]
+    n_params = sum(sizes)
     e = np.nan_to_num(residuals)
-    jpe = np.einsum("nvki,nvk->nvi", d_point, e)  # J_p^T e per view, (N, V, 3)
-    hpp = np.einsum("nv,nvki,nvkj->nij", omega, d_point, d_point) + np.einsum("nv,nvi,nvj->nij", correction, jpe, jpe)
-    gp = np.einsum("nv,nvi->ni", omega, jpe)
+    jpe = (e[:, :, None, :] @ d_point)[:, :, 0]  # J_p^T e per view, (N, V, 3)
+    stacked = d_point.reshape(n, 2 * n_views, 3)
+    weighted = stacked * np.repeat(omega, 2, axis=1)[:, :, None]
+    hpp = weighted.transpose(0, 2, 1) @ stacked + (jpe * correction[:, :, None]).transpose(0, 2, 1) @ jpe
+    gp = (omega[:, :, None] * jpe).sum(axis=1)
     hpc = np.zeros((n, 3, n_params))
     hcc = np.zeros((n_params, n_params))
     gc = np.zeros(n_params)
@@ -219,24 +226,47 @@ def _normal_equations(d_point: np.ndarray, d_camera: list[np.ndarray], bases: Se
     for v, (basis, size) in enumerate(zip(bases, sizes)):
         if size:
             jc = d_camera[v] @ basis  # (N, 2, P_v)
-            jce = np.einsum("nki,nk->ni", jc, e[:, v])  # (N, P_v)
+            jce = (e[:, v, None, :] @ jc)[:, 0]  # (N, P_v)
             block = slice(start, start + size)
-            hpc[:, :, block] = (np.einsum("n,nki,nkj->nij", omega[:, v], d_point[:, v], jc)
-                                + np.einsum("n,ni,nj->nij", correction[:, v], jpe[:, v], jce))
-            hcc[block, block] = (np.einsum("n,nki,nkj->ij", omega[:, v], jc, jc)
-                                 + np.einsum("n,ni,nj->ij", correction[:, v], jce, jce))
+            wjp = d_point[:, v] * omega[:, v, None, None]  # (N, 2, 3)
+            cjpe = jpe[:, v] * correction[:, v, None]  # (N, 3)
+            hpc[:, :, block] = wjp.transpose(0, 2, 1) @ jc + cjpe[:, :, None] * jce[:, None, :]
+            wjc = (jc * omega[:, v, None, None]).reshape(-1, size)
+            hcc[block, block] = wjc.T @ jc.reshape(-1, size) + (jce * correction[:, v, None]).T @ jce
             gc[block] = omega[:, v] @ jce
         start += size
     return hpp, hpc, hcc, gp, gc
 
 
+def inverse_3x3(m: np.ndarray) -> np.ndarray:
+    """Inverses (N, 3, 3) of the matrices `m` (N, 3, 3) by their adjugates (cofactors from cross products of
+    the rows): one vectorised pass, where np.linalg.inv runs LAPACK once per matrix. Raises LinAlgError when
+    one is singular."""
+    a, b, c = m[:, 0], m[:, 1], m[:, 2]
+    cofactors = np.stack([cross_rows(b, c), cross_rows(c, a), cross_rows(a, b)], axis=2)  # columns of the adjugate
+    det = np.einsum("ni,ni->n", a, cofactors[:, :, 0])
+    if not (np.isfinite(det).all() and (det != 0.0).all()):
+        raise np.linalg.LinAlgError("singular 3x3 point block")
+    return cofactors / det[:, None, None]
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of (N, 3) arrays (np.cross without its axis shuffling)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def _reduced(hpp: np.ndarray, hpc: np.ndarray, hcc: np.ndarray, gp: np.ndarray, gc: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Schur complement of the point blocks: (S (P, P), its right-hand side (P,), Hpp^-1 (N, 3, 3))."""
-    inv = np.linalg.inv(hpp)
+    inv = inverse_3x3(hpp)
     ihpc = inv @ hpc  # (N, 3, P)
-    schur = hcc - np.einsum("nip,niq->pq", hpc, ihpc)
-    rhs = -gc + np.einsum("nip,ni->p", ihpc, gp)
+    n_params = hpc.shape[2]
+    schur = hcc - hpc.reshape(-1, n_params).T @ ihpc.reshape(-1, n_params)
+    rhs = -gc + (ihpc * gp[:, :, None]).sum(axis=(0, 1))
     return schur, rhs, inv
 
 
@@ -286,8 +316,11 @@ def bundle_adjust(points: np.ndarray, pixels: np.ndarray, weights: np.ndarray, c
     start_cost = cost
     current, x = cameras, points
     lam, iterations = 1e-4, 0
+    blocks = None  # the normal equations at the current estimate: kept over a rejected step, only lam changes
     for iterations in range(1, max_iterations + 1):
-        hpp, hpc, hcc, gp, gc = _normal_equations(d_point, d_camera, bases, res, omega, correction)
+        if blocks is None:
+            blocks = _normal_equations(d_point, d_camera, bases, res, omega, correction)
+        hpp, hpc, hcc, gp, gc = blocks
         damp_p = lam * np.einsum("nii->ni", hpp)
         hpp_d = hpp + damp_p[:, :, None] * np.eye(3)
         schur, rhs, inv = _reduced(hpp_d, hpc, hcc + lam * np.diag(np.diag(hcc)), gp, gc)
@@ -301,13 +334,14 @@ def bundle_adjust(points: np.ndarray, pixels: np.ndarray, weights: np.ndarray, c
             current, x, res, d_point, d_camera = candidate, x_new, c_res, c_dp, c_dc
             omega, correction = c_omega, c_correction
             cost, lam = c_cost, max(lam * 0.1, 1e-12)
+            blocks = None
             if converged:
                 break
         else:
             lam *= 10.0
             if lam > 1e10:
                 break
-    hpp, hpc, hcc, gp, gc = _normal_equations(d_point, d_camera, bases, res, omega, correction)
+    hpp, hpc, hcc, gp, gc = blocks or _normal_equations(d_point, d_camera, bases, res, omega, correction)
     try:
         condition = scaled_condition(_reduced(hpp, hpc, hcc, gp, gc)[0])
     except np.linalg.LinAlgError:
