@@ -124,3 +124,17 @@ def test_the_report_figure_is_written_with_and_without_windows(tmp_path):
     for name in ("drift.png", "none.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(tmp_path.glob(".*"))
+
+
+def test_segments_refine_each_side_of_the_bump_alone():
+    cameras, target = rigs()["two cameras"]
+    candidates = session(cameras, target, 1.0)
+    assert detect_drift(candidates, cameras, RefinementParams())["segments"] == []
+    drift = detect_drift(candidates, cameras, RefinementParams(segments=True))
+    before, after = drift["segments"]
+    assert (before["start"], before["stop"], after["start"], after["stop"]) == (0, drift["change_frame"],
+                                                                               drift["change_frame"], N_FRAMES)
+    assert before["decision"] == "kept" and before["cameras"]["FC2"]["rotation_change_deg"] == 0.0
+    assert after["decision"] == "refined", after["reason"]
+    assert after["cameras"]["FC2"]["rotation_change_deg"] == pytest.approx(1.0, abs=1e-6)
+    assert after["cameras"]["FC2"]["centre_change_mm"] < 1e-6

@@ -88,6 +88,11 @@ class Candidates:
     errors: np.ndarray
     frames: np.ndarray
 
+    def take(self, rows: np.ndarray) -> "Candidates":
+        """The candidates of `rows` (indices or a boolean mask)."""
+        return Candidates(self.points[rows], self.pixels[rows], self.weights[rows], self.errors[rows],
+                          self.frames[rows])
+
 
 def stereo_candidates(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, cameras: Sequence[Camera],
                       params: RefinementParams) -> Candidates:
@@ -130,6 +135,17 @@ def refine_cameras(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, 
         raise ValueError(f"calibration.refine must be one of {MODES} to refine, got {mode!r}")
     cameras = list(cameras)
     candidates = stereo_candidates(landmarks, tracks, cameras, params)
+    refined = refine_candidates(candidates, cameras, mode, params)
+    if params.drift:
+        refined.report["drift"] = detect_drift(candidates, cameras, params, mode)
+    return refined
+
+
+def refine_candidates(candidates: Candidates, cameras: Sequence[Camera], mode: str,
+                      params: RefinementParams) -> Refinement:
+    """The cameras refined from `candidates` (:func:`stereo_candidates`): the draw, the bundle adjustment, the
+    guard and the report (module docstring), without drift detection."""
+    cameras = list(cameras)
     points, pixels, weights, errors = candidates.points, candidates.pixels, candidates.weights, candidates.errors
     chosen = sample(len(points), params.max_points, params.seed)
     result = bundle_adjust(points[chosen], pixels[chosen], weights[chosen], cameras, mode=mode, loss=params.loss,
@@ -151,8 +167,6 @@ def refine_cameras(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, 
     after = reprojection_errors(result.points, pixels[chosen], weights[chosen] > 0.0, result.cameras)
     out = report(cameras, result, mode, errors[chosen], after, len(points), params)
     out["halves_disagreement"] = disagreement
-    if params.drift:
-        out["drift"] = detect_drift(candidates, cameras, params, mode)
     return Refinement(result.cameras, out)
 
 

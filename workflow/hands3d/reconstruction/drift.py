@@ -28,7 +28,6 @@ import numpy as np
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.drift import change_point, fit_pose_change, frame_costs, localise
 from hands3d.geometry.projection import undistort_normalized
-from hands3d.geometry.refinement import rotation_angle_deg
 
 if TYPE_CHECKING:
     from hands3d.reconstruction.calibration_refinement import Candidates, RefinementParams
@@ -69,24 +68,19 @@ def _directional_sigma(vector: np.ndarray, cov: np.ndarray) -> float:
 
 def _segment_cameras(candidates: "Candidates", cameras: Sequence[Camera], bounds: list[tuple[int, int]],
                      mode: str, params: "RefinementParams") -> list[dict[str, Any]]:
-    """Each segment's cameras bundle-adjusted on its landmarks alone: per camera its rotation (deg) and
-    centre (mm) change from the given one, the guard's decision."""
-    from hands3d.geometry.refinement import bundle_adjust
-    from hands3d.reconstruction.calibration_refinement import sample
+    """Each segment's cameras refined on its candidates alone, as the whole session's are (draw, adjustment,
+    guard): per segment its frames, points, decision and reason, and per camera its rotation (deg) and centre
+    (mm) change from the given one."""
+    from hands3d.reconstruction.calibration_refinement import refine_candidates
 
     out = []
     for start, stop in bounds:
-        rows = np.flatnonzero((candidates.frames >= start) & (candidates.frames < stop))
-        rows = rows[sample(len(rows), params.max_points, params.seed)]
-        result = bundle_adjust(candidates.points[rows], candidates.pixels[rows], candidates.weights[rows],
-                               cameras, mode=mode, loss=params.loss, loss_scale_px=params.loss_scale_px,
-                               max_iterations=params.max_iterations, min_points=params.min_points,
-                               max_condition=params.max_condition, min_improvement=params.min_improvement)
-        out.append({"start": start, "stop": stop, "points": int(len(rows)),
-                    "decision": "refined" if result.accepted else "kept", "reason": result.reason,
-                    "cameras": {old.name: {"rotation_change_deg": rotation_angle_deg(old.R, new.R),
-                                           "centre_change_mm": float(np.linalg.norm(new.center - old.center))}
-                                for old, new in zip(cameras, result.cameras)}})
+        part = candidates.take((candidates.frames >= start) & (candidates.frames < stop))
+        report = refine_candidates(part, cameras, mode, params).report
+        out.append({"start": start, "stop": stop, "points": report["points"], "decision": report["decision"],
+                    "reason": report["reason"],
+                    "cameras": {name: {k: change[k] for k in ("rotation_change_deg", "centre_change_mm")}
+                                for name, change in report["cameras"].items()}})
     return out
 
 
