@@ -4,14 +4,17 @@ a slow drift told from a bump, the stated uncertainty against the scatter over n
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from hands3d.geometry.projection import project
 from hands3d.geometry.refinement import apply_increment, rotation_exp
-from hands3d.reconstruction.calibration_refinement import Candidates, RefinementParams
-from hands3d.reconstruction.drift import detect_drift
+from hands3d.io.tables import conform
+from hands3d.reconstruction.calibration_refinement import Candidates, RefinementParams, refine_cameras
+from hands3d.reconstruction.drift import detect_drift, refine_and_detect
+from hands3d.viz.plots import plot_calibration_refinement
 
-from fixtures import ring_rig, udiva_like_rig
+from fixtures import landmarks_from_hands, ring_rig, scene, udiva_like_rig
 
 N_FRAMES, BUMP_FRAME, PER_FRAME = 300, 100, 30
 #: camera 2 turns by 1 deg about this axis (its own frame)
@@ -113,8 +116,6 @@ def test_the_turned_camera_is_recovered_as_its_rotation():
 
 
 def test_the_report_figure_is_written_with_and_without_windows(tmp_path):
-    from hands3d.viz.plots import plot_calibration_refinement
-
     cameras, target = rigs()["three cameras"]
     report = {"decision": "kept", "reprojection_error_px": {"before": {"median": 1.0}, "after": {"median": 1.0}},
               "drift": detect_drift(session(cameras, target, 1.0), cameras, RefinementParams())}
@@ -138,3 +139,27 @@ def test_segments_refine_each_side_of_the_bump_alone():
     assert after["decision"] == "refined", after["reason"]
     assert after["cameras"]["FC2"]["rotation_change_deg"] == pytest.approx(1.0, abs=1e-6)
     assert after["cameras"]["FC2"]["centre_change_mm"] < 1e-6
+
+
+def test_the_refinement_stage_reports_drift_from_the_tracked_hands(rig):
+    # the workflow's path: landmarks tables and tracks of the fixtures' four hands, camera 2 turned at frame 30
+    n_frames, turn = 60, 30
+    hands = scene(n_frames, seed=3)
+    by_frame = {f: [hands[key][f] for key in sorted(hands)] for f in range(n_frames)}
+    turned = apply_increment(rig[1], np.r_[np.radians(1.0) * AXIS, np.zeros(4)])
+    early = landmarks_from_hands({f: h for f, h in by_frame.items() if f < turn}, rig[1])
+    late = landmarks_from_hands({f: h for f, h in by_frame.items() if f >= turn}, turned)
+    landmarks = {"FC1": landmarks_from_hands(by_frame, rig[0]), "FC2": pd.concat([early, late], ignore_index=True)}
+    rows = [dict(frame=f, camera=c.name, detection=d, hand_id=d, person=d // 2, side="Right")
+            for f, hs in by_frame.items() for c in rig for d in range(len(hs))]
+    tracks = conform(pd.DataFrame(rows), "tracks")
+    params = RefinementParams(drift_window_frames=10, drift_min_points=50)
+    refined = refine_and_detect(landmarks, tracks, rig, "extrinsics", params)
+    drift = refined.report.pop("drift")
+    assert drift["detected"] == "bump" and abs(drift["change_frame"] - turn) <= 2
+    assert drift["cameras"]["FC2"]["step_deg"] == pytest.approx(1.0, abs=1e-6)
+    plain = refine_cameras(landmarks, tracks, rig, "extrinsics", params)
+    assert refined.report == plain.report and refined.cameras == plain.cameras
+    quiet = refine_and_detect({"FC1": landmarks["FC1"], "FC2": landmarks_from_hands(by_frame, rig[1])}, tracks, rig,
+                              "extrinsics", params)
+    assert quiet.report["drift"]["detected"] == "none"

@@ -5,7 +5,7 @@ run's session and on a long session made of it.
 session's length, each copy's tracks their own hand ids): a session K times as long with the same hands, so
 the parts of the refinement that grow with the session (gathering and triangulating the candidates, drift
 detection's windows) show against the fixed bundle adjustments of ``max_points`` landmarks. Each repetition
-(``--repeats``) times, in turn: the refinement as the workflow runs it (:func:`refine_cameras`: candidates,
+(``--repeats``) times, in turn: the refinement as the workflow runs it (:func:`refine_and_detect`: candidates,
 three adjustments, drift detection), its candidates and its drift detection alone, and the reconstruction
 (:func:`reconstruct_session`); the medians are printed, with the ratio refinement / reconstruction.
 
@@ -24,8 +24,8 @@ import pandas as pd
 
 from hands3d.analysis.comparison import finished_run
 from hands3d.io.tables import read_table
-from hands3d.reconstruction.calibration_refinement import RefinementParams, refine_cameras, stereo_candidates
-from hands3d.reconstruction.drift import detect_drift
+from hands3d.reconstruction.calibration_refinement import RefinementParams, stereo_candidates
+from hands3d.reconstruction.drift import detect_drift, refine_and_detect
 from hands3d.reconstruction.params import SECTIONS, ReconstructionParams
 from hands3d.reconstruction.pipeline import reconstruct_session
 
@@ -60,7 +60,7 @@ def main() -> None:
     rows = []
     for _ in range(args.repeats):
         started = time.perf_counter()
-        refined = refine_cameras(landmarks, tracks, run.cameras, args.mode, params)
+        refined = refine_and_detect(landmarks, tracks, run.cameras, args.mode, params)
         refine_s = time.perf_counter() - started
         started = time.perf_counter()
         candidates = stereo_candidates(landmarks, tracks, run.cameras, params)

@@ -20,7 +20,6 @@ import pandas as pd
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.refinement import MODES, BundleResult, bundle_adjust, rotation_angle_deg
 from hands3d.geometry.triangulation import LOSSES, reprojection_errors, triangulate
-from hands3d.reconstruction.drift import detect_drift
 from hands3d.reconstruction.state import gather_observations
 from hands3d.settings import Settings
 from hands3d.skeleton import N_LANDMARKS
@@ -130,15 +129,11 @@ def sample(n: int, max_points: int, seed: int) -> np.ndarray:
 def refine_cameras(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, cameras: Sequence[Camera],
                    mode: str, params: RefinementParams = RefinementParams()) -> Refinement:
     """The session's cameras refined from its tracked hands (module docstring); mode "extrinsics" or
-    "extrinsics+focal"."""
+    "extrinsics+focal". (With drift detection: :func:`hands3d.reconstruction.drift.refine_and_detect`.)"""
     if mode not in MODES:
         raise ValueError(f"calibration.refine must be one of {MODES} to refine, got {mode!r}")
     cameras = list(cameras)
-    candidates = stereo_candidates(landmarks, tracks, cameras, params)
-    refined = refine_candidates(candidates, cameras, mode, params)
-    if params.drift:
-        refined.report["drift"] = detect_drift(candidates, cameras, params, mode)
-    return refined
+    return refine_candidates(stereo_candidates(landmarks, tracks, cameras, params), cameras, mode, params)
 
 
 def refine_candidates(candidates: Candidates, cameras: Sequence[Camera], mode: str,

@@ -21,16 +21,22 @@ triangulation still reads the one calibration (README, "Calibration refinement")
 from __future__ import annotations
 
 import logging
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
+import pandas as pd
 
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.drift import change_point, fit_pose_change, frame_costs, localise
 from hands3d.geometry.projection import undistort_normalized
-
-if TYPE_CHECKING:
-    from hands3d.reconstruction.calibration_refinement import Candidates, RefinementParams
+from hands3d.reconstruction.calibration_refinement import (
+    MODES,
+    Candidates,
+    Refinement,
+    RefinementParams,
+    refine_candidates,
+    stereo_candidates,
+)
 
 log = logging.getLogger(__name__)
 
@@ -66,13 +72,11 @@ def _directional_sigma(vector: np.ndarray, cov: np.ndarray) -> float:
     return float(np.sqrt(max(np.trace(cov) / 3.0, 0.0)))
 
 
-def _segment_cameras(candidates: "Candidates", cameras: Sequence[Camera], bounds: list[tuple[int, int]],
-                     mode: str, params: "RefinementParams") -> list[dict[str, Any]]:
+def _segment_cameras(candidates: Candidates, cameras: Sequence[Camera], bounds: list[tuple[int, int]],
+                     mode: str, params: RefinementParams) -> list[dict[str, Any]]:
     """Each segment's cameras refined on its candidates alone, as the whole session's are (draw, adjustment,
     guard): per segment its frames, points, decision and reason, and per camera its rotation (deg) and centre
     (mm) change from the given one."""
-    from hands3d.reconstruction.calibration_refinement import refine_candidates
-
     out = []
     for start, stop in bounds:
         part = candidates.take((candidates.frames >= start) & (candidates.frames < stop))
@@ -84,7 +88,7 @@ def _segment_cameras(candidates: "Candidates", cameras: Sequence[Camera], bounds
     return out
 
 
-def detect_drift(candidates: "Candidates", cameras: Sequence[Camera], params: "RefinementParams",
+def detect_drift(candidates: Candidates, cameras: Sequence[Camera], params: RefinementParams,
                  mode: str = "extrinsics") -> dict[str, Any]:
     """The `drift` section of the refinement report (module docstring; README, "Calibration refinement")."""
     cameras = list(cameras)
@@ -170,3 +174,18 @@ def detect_drift(candidates: "Candidates", cameras: Sequence[Camera], params: "R
         bounds = [(int(frames[0]), change), (change, int(frames[-1]) + 1)]
         out["segments"] = _segment_cameras(candidates, cameras, bounds, mode, params)
     return out
+
+
+def refine_and_detect(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, cameras: Sequence[Camera],
+                      mode: str, params: RefinementParams = RefinementParams()) -> Refinement:
+    """The refinement stage: the cameras refined from the session's tracked hands
+    (:func:`hands3d.reconstruction.calibration_refinement.refine_cameras`) and, with ``refinement.drift``,
+    the report's `drift` section (:func:`detect_drift`), both from the same candidate landmarks."""
+    if mode not in MODES:
+        raise ValueError(f"calibration.refine must be one of {MODES} to refine, got {mode!r}")
+    cameras = list(cameras)
+    candidates = stereo_candidates(landmarks, tracks, cameras, params)
+    refined = refine_candidates(candidates, cameras, mode, params)
+    if params.drift:
+        refined.report["drift"] = detect_drift(candidates, cameras, params, mode)
+    return refined
