@@ -149,7 +149,12 @@ def evaluate(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, cameras: Sequenc
 def detected_hand_frames(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
                          ground_truth: pd.DataFrame, truth_keys: pd.DataFrame) -> np.ndarray:
     """(G,) bool per ground-truth hand-frame (truth_keys: frame, person, side): MediaPipe detected it in a view."""
-    oracle = associate_oracle(landmarks, cameras, ground_truth)
+    return detected_by_oracle(associate_oracle(landmarks, cameras, ground_truth), truth_keys)
+
+
+def detected_by_oracle(oracle: pd.DataFrame, truth_keys: pd.DataFrame) -> np.ndarray:
+    """(G,) bool per ground-truth hand-frame (truth_keys: frame, person, side): perfect association
+    (`oracle`, :func:`associate_oracle`) put a detection of some view on it."""
     found = set(zip(oracle["frame"].astype(int), oracle["person"].astype(int), oracle["side"].astype(str)))
     return np.array([(int(f), int(p), str(s)) in found
                      for f, p, s in truth_keys[["frame", "person", "side"]].itertuples(index=False)], dtype=bool)
