@@ -1,0 +1,129 @@
+"""The scenario benchmark: seeds, events, the distribution table (known worst, p10, median) and, slow, the command
+on one tiny rendered session."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hands3d.analysis.scenario_benchmark import (
+    METRICS,
+    distribution,
+    evaluation_table,
+    event_distribution,
+    markdown,
+    parse_seeds,
+    session_events,
+)
+
+
+def test_parse_seeds():
+    assert parse_seeds("1000-1003") == [1000, 1001, 1002, 1003]
+    assert parse_seeds("1,2,3") == [1, 2, 3]
+    assert parse_seeds("1-3,7,2") == [1, 2, 3, 7]
+    for bad in ("3-1", "a", "1-", ""):
+        with pytest.raises(ValueError, match="--seeds"):
+            parse_seeds(bad)
+
+
+def write_evaluations(folder, recalls, ghost_rates):
+    paths = {}
+    for i, (recall, ghosts) in enumerate(zip(recalls, ghost_rates)):
+        path = folder / f"s{i}" / "evaluation.json"
+        path.parent.mkdir()
+        path.write_text(json.dumps({"session": f"s{i}", "frames": 150, "ground_truth": {
+            "recall": recall, "ghost_rate": ghosts, "mpjpe_mm": 12.0, "id_switches": i % 3}}))
+        paths[f"s{i}"] = path
+    return paths
+
+
+def test_distribution_of_fabricated_evaluations(tmp_path):
+    # 11 sessions: recall 1.00, 0.95, ..., 0.50 (worst s10); ghost rate 0.00 ... 0.10, worst s3 (0.10)
+    recalls = [1.0 - 0.05 * i for i in range(11)]
+    ghosts = [0.03, 0.01, 0.02, 0.10, 0.00, 0.04, 0.05, 0.06, 0.07, 0.08, 0.09]
+    table = distribution(evaluation_table(write_evaluations(tmp_path, recalls, ghosts))).set_index("metric")
+    assert table.loc["recall", ["worst", "p10", "median"]].tolist() == pytest.approx([0.50, 0.55, 0.75])
+    assert table.loc["recall", "worst_session"] == "s10"
+    assert table.loc["ghost_rate", ["worst", "p10", "median"]].tolist() == pytest.approx([0.10, 0.09, 0.05])
+    assert table.loc["ghost_rate", "worst_session"] == "s3"
+    assert table.loc["id_switches", ["worst", "median"]].tolist() == [2, 1]  # i % 3: 4 zeros, 4 ones, 3 twos
+    assert table.loc["id_switches", "worst_session"] == "s2"  # the first of the worst
+    # metrics no session has: no value, not an error; every metric gets a row
+    assert table.loc["mpjpe_mono_mm", "n"] == 0 and np.isnan(table.loc["mpjpe_mono_mm", "worst"])
+    assert list(table.index) == [name for name, _, _ in METRICS]
+
+
+def test_distribution_leaves_nan_out_and_p10_interpolates():
+    rows = pd.DataFrame({"session": ["a", "b", "c", "d"], "recall": [0.9, np.nan, 0.7, 0.8]})
+    table = distribution(rows, [("recall", "recall", True)]).set_index("metric")
+    assert table.loc["recall", "n"] == 3
+    assert table.loc["recall", "p10"] == pytest.approx(0.7 + 0.2 * 0.1)  # linear between 0.7 and 0.8
+    assert table.loc["recall", "worst_session"] == "c"
+
+
+def test_unreadable_evaluation_names_the_file(tmp_path):
+    path = tmp_path / "evaluation.json"
+    path.write_text("{not json")
+    with pytest.raises(ValueError, match="evaluation.json"):
+        evaluation_table({"s": path})
+
+
+def test_event_distribution_per_kind():
+    events = pd.DataFrame({"session": ["s1", "s1", "s2", "s2"], "kind": ["leave", "touch", "leave", "touch"],
+                           "start": [10, 40, 12, 60], "stop": [20, 50, 30, 70],
+                           "recall": [0.9, 0.5, 0.6, 0.7], "split_pair_fraction": [0.0, 0.2, 0.1, 0.0]})
+    metrics = [("recall", "recall", True), ("split_pair_fraction", "split_pair_fraction", False)]
+    table = event_distribution(events, metrics).set_index(["kind", "metric"])
+    assert table.loc[("leave", "recall"), "worst"] == 0.6
+    assert table.loc[("leave", "recall"), "worst_session"] == "s2:12-30"
+    assert table.loc[("touch", "split_pair_fraction"), "worst_session"] == "s1:40-50"
+    assert table.loc[("touch", "recall"), "median"] == pytest.approx(0.6)
+    text = markdown(table.reset_index())
+    assert text.splitlines()[0] == "| kind | metric | n | worst | p10 | median | worst_session |"
+    assert "| leave | recall | 2 | 0.600 |" in text
+
+
+def test_events_of_the_demo_scene_and_of_a_scenario(tmp_path):
+    demo = session_events(tmp_path, 150).set_index("kind")
+    assert demo.loc["leave", ["start", "stop"]].tolist() == [51, 84]  # 0.34 and 0.56 of 150 frames
+    assert demo.loc["leave", "hands"] == ((1, "Right"),)
+    (tmp_path / "scenario.json").write_text(json.dumps({"events": [
+        {"kind": "hidden", "start": 5, "stop": 9, "person": 1, "side": "Left", "camera": 0},
+        {"kind": "lean", "start": 20, "stop": 40, "person": 0, "side": None, "camera": None}]}))
+    events = session_events(tmp_path, 150)
+    assert events["kind"].tolist() == ["hidden", "lean"]
+    assert events["hands"].tolist() == [((1, "Left"),), ((0, "Left"), (0, "Right"))]
+    (tmp_path / "scenario.json").write_text(json.dumps({"events": [{"kind": "leave", "start": 5}]}))
+    with pytest.raises(ValueError, match="scenario.json: event 0 lacks"):
+        session_events(tmp_path, 150)
+
+
+@pytest.mark.slow
+def test_the_command_on_one_tiny_session(tmp_path, capsys):
+    """Render, run the workflow, score: the tables are written, and the whole session through the windowed
+    metrics gives evaluation.json's values."""
+    from hands3d.analysis.comparison import load_config
+    from hands3d.analysis.scenario_benchmark import REPO, load_session_data, main
+    from hands3d.evaluation.oracle import associate_oracle
+    from hands3d.evaluation.windows import score_session, window_metrics
+
+    main(["--seeds", "3", "--frames", "12", "--workdir", str(tmp_path), "--cores", "2"])
+    out = capsys.readouterr().out
+    assert "development seeds 3, 12 frames, 1 sessions scored" in out
+    for name in ("benchmark_sessions.tsv", "benchmark_events.tsv", "benchmark_table.tsv", "benchmark_table.md"):
+        assert (tmp_path / name).stat().st_size > 0
+    sessions = pd.read_csv(tmp_path / "benchmark_sessions.tsv", sep="\t")
+    assert sessions["session"].tolist() == ["seed3"] and 0 < sessions["recall_vs_oracle"].iloc[0] <= 1.5
+    assert not (tmp_path / "results" / "seed3" / "overlay").exists()
+    data = load_session_data(tmp_path, "seed3")
+    threshold = load_config(REPO / "config" / "config.yaml")["evaluation"]["match_threshold"]
+    scored = score_session(data.hands3d, data.ground_truth, data.cameras, threshold,
+                           associate_oracle(data.landmarks, data.cameras, data.ground_truth), data.tracks)
+    whole = window_metrics(scored, {(0, "Left"), (0, "Right"), (1, "Left"), (1, "Right")}, 0, 11)
+    truth = data.evaluation["ground_truth"]
+    for key in ("recall", "recall_any_view", "ghost_rate", "id_switches", "ids_per_gt_hand", "person_accuracy",
+                "side_accuracy", "mpjpe_stereo_mm", "split_pair_fraction", "confusions", "frames_to_recover_max"):
+        assert whole[key] == pytest.approx(truth[key], nan_ok=True), key
