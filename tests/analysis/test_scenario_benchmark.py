@@ -92,10 +92,12 @@ def test_events_of_the_demo_scene_and_of_a_scenario(tmp_path):
     assert demo.loc["leave", "hands"] == ((1, "Right"),)
     (tmp_path / "scenario.json").write_text(json.dumps({"events": [
         {"kind": "hidden", "start": 5, "stop": 9, "person": 1, "side": "Left", "camera": 0},
-        {"kind": "lean", "start": 20, "stop": 40, "person": 0, "side": None, "camera": None}]}))
+        {"kind": "lean", "start": 20, "stop": 40, "person": 0, "side": None, "camera": None},
+        {"kind": "handover", "start": 50, "stop": 70, "person": 0, "side": "Right", "camera": 1}]}))
     events = session_events(tmp_path, 150)
-    assert events["kind"].tolist() == ["hidden", "lean"]
-    assert events["hands"].tolist() == [((1, "Left"),), ((0, "Left"), (0, "Right"))]
+    assert events["kind"].tolist() == ["hidden", "lean", "handover"]
+    assert events["stop"].tolist() == [8, 39, 69]  # the scenario's stop is exclusive
+    assert events["hands"].tolist() == [((1, "Left"),), ((0, "Left"), (0, "Right")), ((0, "Right"), (1, "Left"))]
     (tmp_path / "scenario.json").write_text(json.dumps({"events": [{"kind": "leave", "start": 5}]}))
     with pytest.raises(ValueError, match="scenario.json: event 0 lacks"):
         session_events(tmp_path, 150)
@@ -106,7 +108,7 @@ def test_the_command_on_one_tiny_session(tmp_path, capsys):
     """Render, run the workflow, score: the tables are written, and the whole session through the windowed
     metrics gives evaluation.json's values."""
     from hands3d.analysis.comparison import load_config
-    from hands3d.analysis.scenario_benchmark import REPO, load_session_data, main
+    from hands3d.analysis.scenario_benchmark import REPO, load_session_data, main, scenario_module
     from hands3d.evaluation.oracle import associate_oracle
     from hands3d.evaluation.windows import score_session, window_metrics
 
@@ -117,6 +119,8 @@ def test_the_command_on_one_tiny_session(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 0
     sessions = pd.read_csv(tmp_path / "benchmark_sessions.tsv", sep="\t")
     assert sessions["session"].tolist() == ["seed3"] and 0 < sessions["recall_vs_oracle"].iloc[0] <= 1.5
+    assert bool(sessions["scenario"].iloc[0]) == (scenario_module() is not None)
+    assert (tmp_path / "renders" / "seed3" / "scenario.json").exists() == (scenario_module() is not None)
     assert not (tmp_path / "results" / "seed3" / "overlay").exists()
     data = load_session_data(tmp_path, "seed3")
     threshold = load_config(REPO / "config" / "config.yaml")["evaluation"]["match_threshold"]

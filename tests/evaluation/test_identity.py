@@ -110,3 +110,11 @@ def test_a_detection_assigned_twice_is_an_error():
     tracks = correct_tracks(oracle)
     with pytest.raises(ValueError, match="appears twice"):
         identity_pairing_metrics(oracle, pd.concat([tracks, tracks.iloc[:1]]))
+
+
+def test_a_session_without_detections_has_no_pair_frames():
+    from hands3d.association.views import empty_tracks
+
+    metrics = identity_pairing_metrics(empty_tracks(), empty_tracks())
+    assert metrics["pair_frames"] == 0 and metrics["confusions"] == 0
+    assert np.isnan(metrics["split_pair_fraction"])

@@ -72,6 +72,8 @@ DEMO_EVENT_HANDS: dict[str, tuple[tuple[int, str], ...]] = {
     "cross": ((0, "Left"), (0, "Right")),
 }
 EVENT_COLUMNS = ["kind", "start", "stop", "hands"]
+#: scenario events that also involve the partner's hand facing the acting one
+PARTNER_EVENTS = ("handover", "touch")
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -114,14 +116,18 @@ def render_session(render_dir: str | Path, seed: int, n_frames: int, cameras: Se
 
     render_dir = Path(render_dir)
     truth = render_dir / "ground_truth.parquet"
+    scenario = scenario_module()
     if truth.exists():
         meta = read_metadata(truth)
         if (int(meta.get("seed", -1)), int(meta.get("n_frames", -1))) != (seed, n_frames):
             raise ValueError(f"{truth}: rendered with seed {meta.get('seed')} and {meta.get('n_frames')} frames, "
                              f"not seed {seed} and {n_frames} frames; delete {render_dir} or use another --workdir")
+        if ("scenario" in meta) != (scenario is not None):
+            raise ValueError(f"{truth}: rendered {'with' if 'scenario' in meta else 'without'} a scenario, but the "
+                             f"generator is {'' if scenario is not None else 'not '}available; delete {render_dir} "
+                             "or use another --workdir")
         return 0.0
     start = time.perf_counter()
-    scenario = scenario_module()
     if scenario is None:
         synthesize_session(render_dir, n_frames=n_frames, seed=seed, cameras=cameras, fps=fps)
     else:
@@ -197,9 +203,10 @@ def job_seconds(workdir: Path, session: str) -> float:
 def session_events(render_dir: str | Path, n_frames: int) -> pd.DataFrame:
     """The session's events: kind, start, stop (frames, inclusive), hands (tuple of (person, side)).
 
-    From scenario.json where the session has one (its `events`: kind, start, stop, person, side; a person or side
-    of null: every hand of that person / every person's hands of that side); else the demo scene's events at
-    their fixed fractions of the session (hands3d.synthetic.scene.EVENTS, before the render's +-1 % jitter).
+    From scenario.json where the session has one (its `events`: kind, start, stop (exclusive there), person, side;
+    the hands: the acting hand, with its partner (hands3d.synthetic.scene.partner_of) for a handover or touch; a
+    side of null, as in "lean": both hands of the person); else the demo scene's events at their fixed fractions
+    of the session (hands3d.synthetic.scene.EVENTS, before the render's +-1 % jitter) and the hands they move.
     """
     from hands3d.synthetic.scene import EVENTS, HAND_KEYS
 
@@ -211,13 +218,15 @@ def session_events(render_dir: str | Path, n_frames: int) -> pd.DataFrame:
         if not isinstance(events, list):
             raise ValueError(f"{path}: expected an object with a list 'events'")
         for i, event in enumerate(events):
-            missing = {"kind", "start", "stop"} - set(event)
+            missing = {"kind", "start", "stop", "person"} - set(event)
             if missing:
                 raise ValueError(f"{path}: event {i} lacks {sorted(missing)}")
-            person, side = event.get("person"), event.get("side")
-            hands = tuple((p, s) for p, s in HAND_KEYS
-                          if (person is None or p == int(person)) and (side is None or s == str(side)))
-            rows.append((str(event["kind"]), int(event["start"]), int(event["stop"]), hands))
+            person, side = int(event["person"]), event.get("side")
+            acting = {(person, str(side))} if side is not None else {(person, "Left"), (person, "Right")}
+            if event["kind"] in PARTNER_EVENTS and side is not None:
+                acting.add((1 - person, "Left" if side == "Right" else "Right"))  # scene.partner_of
+            hands = tuple(key for key in HAND_KEYS if key in acting)
+            rows.append((str(event["kind"]), int(event["start"]), int(event["stop"]) - 1, hands))
     else:
         for kind, (a, b) in EVENTS.items():
             rows.append((kind, int(round(a * n_frames)), min(int(round(b * n_frames)), n_frames - 1),
