@@ -131,3 +131,27 @@ def test_the_command_on_one_tiny_session(tmp_path, capsys):
     for key in ("recall", "recall_any_view", "ghost_rate", "id_switches", "ids_per_gt_hand", "person_accuracy",
                 "side_accuracy", "mpjpe_stereo_mm", "split_pair_fraction", "confusions", "frames_to_recover_max"):
         assert whole[key] == pytest.approx(truth[key], nan_ok=True), key
+
+
+def test_a_session_rendered_otherwise_is_not_kept(tmp_path):
+    from hands3d.analysis.scenario_benchmark import render_session, scenario_module
+    from hands3d.io.tables import empty_table, write_table
+
+    def rendered(**metadata):
+        write_table(empty_table("ground_truth"), tmp_path / "ground_truth.parquet", "ground_truth", metadata)
+
+    rendered(seed=5, n_frames=10)
+    with pytest.raises(ValueError, match="rendered with seed 5 and 10 frames, not seed 6"):
+        render_session(tmp_path, 6, 10)
+    generator = scenario_module()
+    if generator is None:
+        assert render_session(tmp_path, 5, 10) == 0.0  # kept
+        return
+    with pytest.raises(ValueError, match="without a scenario"):
+        render_session(tmp_path, 5, 10)
+    today = generator.sample_scenario(5, 10).to_json()
+    rendered(seed=5, n_frames=10, scenario=json.dumps(today))
+    assert render_session(tmp_path, 5, 10) == 0.0  # kept
+    rendered(seed=5, n_frames=10, scenario=json.dumps({**today, "events": []}))
+    with pytest.raises(ValueError, match="another version"):
+        render_session(tmp_path, 5, 10)

@@ -126,6 +126,10 @@ def render_session(render_dir: str | Path, seed: int, n_frames: int, cameras: Se
             raise ValueError(f"{truth}: rendered {'with' if 'scenario' in meta else 'without'} a scenario, but the "
                              f"generator is {'' if scenario is not None else 'not '}available; delete {render_dir} "
                              "or use another --workdir")
+        if scenario is not None and json.loads(meta["scenario"]) != json.loads(
+                json.dumps(scenario.sample_scenario(seed, n_frames).to_json())):
+            raise ValueError(f"{truth}: its scenario is not the one the generator draws today for seed {seed} (another "
+                             f"version of hands3d.synthetic.scenario); delete {render_dir} or use another --workdir")
         return 0.0
     start = time.perf_counter()
     if scenario is None:
