@@ -128,8 +128,9 @@ def test_the_command_on_one_tiny_session(tmp_path, capsys):
                            associate_oracle(data.landmarks, data.cameras, data.ground_truth), data.tracks)
     whole = window_metrics(scored, {(0, "Left"), (0, "Right"), (1, "Left"), (1, "Right")}, 0, 11)
     truth = data.evaluation["ground_truth"]
-    for key in ("recall", "recall_any_view", "ghost_rate", "id_switches", "ids_per_gt_hand", "person_accuracy",
-                "side_accuracy", "mpjpe_stereo_mm", "split_pair_fraction", "confusions", "frames_to_recover_max"):
+    for key in ("recall", "recall_any_view", "recall_detected", "ghost_rate", "id_switches", "ids_per_gt_hand",
+                "person_accuracy", "side_accuracy", "mpjpe_stereo_mm", "split_pair_fraction", "confusions",
+                "frames_to_recover_max"):
         assert whole[key] == pytest.approx(truth[key], nan_ok=True), key
 
 

@@ -53,6 +53,7 @@ METRICS: tuple[tuple[str, str, bool], ...] = (
     ("recall", "recall", True),
     ("recall_vs_oracle", "recall_vs_oracle", True),
     ("recall_any_view", "recall_any_view", True),
+    ("recall_detected", "recall_detected", True),
     ("ghost_rate", "ghost_rate", False),
     ("id_switches", "id_switches", False),
     ("ids_per_hand", "ids_per_gt_hand", False),

@@ -5,12 +5,12 @@ The session is matched once, as a whole (:func:`score_session`: the same matchin
 :func:`hands3d.evaluation.metrics.evaluate`, the same pair frames and confusions as
 :mod:`hands3d.evaluation.identity`); :func:`window_metrics` then keeps the ground-truth hand-frames of the given
 hands inside the window. Over the whole session and every hand it gives evaluate's values. Restricted:
-recall, recall_any_view, MPJPE per method, person and side accuracy and IDs per hand over the window's
-ground-truth hand-frames of those hands (person accuracy with the label permutation that is best over the whole
-session); an ID switch counts when either of its two matched hand-frames is one of them; ghost rate over the
-reconstructed hand-frames of the window's frames (a ghost belongs to no hand); split_pair_fraction over the
-window's pair frames of those hands; confusions that start in the window, with their frames to recover however
-long after the window they end.
+recall, recall_any_view, recall_detected (with an oracle), MPJPE per method, person and side accuracy and IDs
+per hand over the window's ground-truth hand-frames of those hands (person accuracy with the label permutation
+that is best over the whole session); an ID switch counts when either of its two matched hand-frames is one of
+them; ghost rate over the reconstructed hand-frames of the window's frames (a ghost belongs to no hand);
+split_pair_fraction over the window's pair frames of those hands; confusions that start in the window, with
+their frames to recover however long after the window they end.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from hands3d.evaluation.identity import confusions, pair_frames, pairing_summary, view_assignments
-from hands3d.evaluation.metrics import inside_views, match_hands
+from hands3d.evaluation.metrics import detected_by_oracle, inside_views, match_hands
 from hands3d.geometry.camera import Camera
 from hands3d.handframes import stack_points
 
@@ -36,7 +36,8 @@ class ScoredSession:
     truth: (G) frame, person, side of the ground-truth hand-frames; visible, visible_any: (G,) bool, inside every /
     at least one image; rec: (R) frame, hand_id, person, side, method of the reconstructed hand-frames; matches:
     rec, gt (rows of rec and truth), frame, error (mm); person_flipped: the session's best person permutation
-    swaps the labels; pairs, episodes: :func:`pair_frames`, :func:`confusions` (None without an oracle).
+    swaps the labels; detected: (G,) bool, perfect association put a detection on it; pairs, episodes:
+    :func:`pair_frames`, :func:`confusions` (these three None without an oracle).
     """
 
     truth: pd.DataFrame
@@ -45,6 +46,7 @@ class ScoredSession:
     rec: pd.DataFrame
     matches: pd.DataFrame
     person_flipped: bool
+    detected: np.ndarray | None
     pairs: pd.DataFrame | None
     episodes: pd.DataFrame | None
 
@@ -66,12 +68,15 @@ def score_session(hands3d: pd.DataFrame, ground_truth: pd.DataFrame, cameras: Se
         same = np.mean(meta["person"].to_numpy()[matches["rec"]].astype(int)
                        == truth_keys["person"].to_numpy()[matches["gt"]])
         flipped = bool(same < 0.5)
-    pairs = episodes = None
+    pairs = episodes = detected = None
+    if oracle is not None:
+        detected = detected_by_oracle(oracle, truth_keys)
     if oracle is not None and tracks is not None:
         assignments = view_assignments(oracle, tracks)
         pairs = pair_frames(assignments)
         episodes = confusions(pairs, assignments)
-    return ScoredSession(truth_keys, inside.all(axis=1), inside.any(axis=1), meta, matches, flipped, pairs, episodes)
+    return ScoredSession(truth_keys, inside.all(axis=1), inside.any(axis=1), meta, matches, flipped, detected, pairs,
+                         episodes)
 
 
 def _hand_mask(frame: np.ndarray, person: np.ndarray, side: np.ndarray, hands: set[tuple[int, str]],
@@ -99,6 +104,9 @@ def window_metrics(scored: ScoredSession, hands: Iterable[tuple[int, str]], firs
         "recall": float((matched & visible).sum() / visible.sum()) if visible.any() else nan,
         "recall_any_view": float((matched & visible_any).sum() / visible_any.sum()) if visible_any.any() else nan,
     }
+    if scored.detected is not None:
+        detected = scored.detected & mask
+        out["recall_detected"] = float((matched & detected).sum() / detected.sum()) if detected.any() else nan
     rec_frame = rec["frame"].to_numpy()
     in_frames = (rec_frame >= first) & (rec_frame <= last)
     rec_matched = np.zeros(len(rec), dtype=bool)
