@@ -137,22 +137,24 @@ def test_the_command_on_one_tiny_session(tmp_path, capsys):
 def test_a_session_rendered_otherwise_is_not_kept(tmp_path):
     from hands3d.analysis.scenario_benchmark import render_session, scenario_module
     from hands3d.io.tables import empty_table, write_table
+    from hands3d.synthetic.session import GENERATOR_VERSION
+
+    generator = f"hands3d.synthetic v{GENERATOR_VERSION}"
 
     def rendered(**metadata):
         write_table(empty_table("ground_truth"), tmp_path / "ground_truth.parquet", "ground_truth", metadata)
 
-    rendered(seed=5, n_frames=10)
+    rendered(seed=5, n_frames=10, generator=generator)
     with pytest.raises(ValueError, match="rendered with seed 5 and 10 frames, not seed 6"):
         render_session(tmp_path, 6, 10)
-    generator = scenario_module()
-    if generator is None:
-        assert render_session(tmp_path, 5, 10) == 0.0  # kept
-        return
     with pytest.raises(ValueError, match="without a scenario"):
         render_session(tmp_path, 5, 10)
-    today = generator.sample_scenario(5, 10).to_json()
-    rendered(seed=5, n_frames=10, scenario=json.dumps(today))
+    today = scenario_module().sample_scenario(5, 10).to_json()
+    rendered(seed=5, n_frames=10, generator=generator, scenario=json.dumps(today))
     assert render_session(tmp_path, 5, 10) == 0.0  # kept
-    rendered(seed=5, n_frames=10, scenario=json.dumps({**today, "events": []}))
+    rendered(seed=5, n_frames=10, generator=generator, scenario=json.dumps({**today, "events": []}))
     with pytest.raises(ValueError, match="another version"):
+        render_session(tmp_path, 5, 10)
+    rendered(seed=5, n_frames=10, generator="hands3d.synthetic v1", scenario=json.dumps(today))
+    with pytest.raises(ValueError, match="rendered by hands3d.synthetic v1, not hands3d.synthetic v"):
         render_session(tmp_path, 5, 10)

@@ -123,6 +123,11 @@ def render_session(render_dir: str | Path, seed: int, n_frames: int, cameras: Se
         if (int(meta.get("seed", -1)), int(meta.get("n_frames", -1))) != (seed, n_frames):
             raise ValueError(f"{truth}: rendered with seed {meta.get('seed')} and {meta.get('n_frames')} frames, "
                              f"not seed {seed} and {n_frames} frames; delete {render_dir} or use another --workdir")
+        from hands3d.synthetic.session import GENERATOR_VERSION
+        generator = f"hands3d.synthetic v{GENERATOR_VERSION}"
+        if meta.get("generator") != generator:
+            raise ValueError(f"{truth}: rendered by {meta.get('generator') or 'an unversioned generator'}, not "
+                             f"{generator} (it draws other images); delete {render_dir} or use another --workdir")
         if ("scenario" in meta) != (scenario is not None):
             raise ValueError(f"{truth}: rendered {'with' if 'scenario' in meta else 'without'} a scenario, but the "
                              f"generator is {'' if scenario is not None else 'not '}available; delete {render_dir} "
