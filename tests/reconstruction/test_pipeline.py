@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from hands3d.evaluation.metrics import evaluate
-from hands3d.io.tables import SCHEMAS, check_schema, conform
+from hands3d.io.tables import SCHEMAS, check_schema, conform, empty_table
 from hands3d.reconstruction.params import (
     BoneParams,
     FilterParams,
@@ -125,6 +125,20 @@ def test_empty_tracks_give_empty_tables_with_schema(rig):
     check_schema(hands3d, "hands3d")
     check_schema(errors, "reprojection_errors")
     assert hands3d.empty and errors.empty
+
+
+def test_hands_of_one_camera_only_give_empty_tables_and_say_why(rig, caplog):
+    # a session whose second camera detects nothing: every tracked hand-frame has one view, and every step
+    # (gap filling, smoothing, sides) runs on no hand-frame without failing
+    hands = scene(12)
+    tracks = oracle_tracks(hands, ["FC1"])
+    tracks = tracks[~tracks["frame"].isin([4, 5])]  # gaps too
+    landmarks = {"FC1": landmarks_from_hands(hands, rig[0]), "FC2": empty_table("landmarks")}
+    with caplog.at_level("WARNING", logger="hands3d.reconstruction.pipeline"):
+        result = reconstruct_session(landmarks, tracks, rig, ReconstructionParams())
+    check_schema(result.hands3d, "hands3d")
+    assert result.hands3d.empty and result.raw.empty
+    assert "20 tracked hand-frames, none reconstructed (seen by two or more views: 0)" in caplog.text
 
 
 def test_identity_metrics_count_switches_and_permuted_persons(rig):

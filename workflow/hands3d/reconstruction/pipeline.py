@@ -95,6 +95,11 @@ def reconstruct_session(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFr
         log.info("hands3d: no tracked hand-frame, nothing to reconstruct")
         return Reconstruction(empty_table("hands3d"), empty_table("hands3d"), empty_table("reprojection_errors"), {})
     hands = run_steps(obs, cameras, params)
+    if len(hands) == 0:
+        views = np.isfinite(obs.scores).sum(axis=1)
+        log.warning("hands3d: %d tracked hand-frames, none reconstructed (seen by two or more views: %d): a "
+                    "hand-frame needs two views that pass the filters, or one view near a stereo frame of its "
+                    "track (mono), or mono.from_size", len(obs), int((views >= 2).sum()))
     raw = hands.raw if hands.raw is not None else hands.points
     hands3d, view_errors = hands_table(hands, hands.points, cameras)
     raw_table, _ = hands_table(hands, raw, cameras)

@@ -112,7 +112,9 @@ class Hands:
 
     @classmethod
     def empty(cls, n_views: int) -> "Hands":
-        return cls(pd.DataFrame({c: pd.Series(dtype=object) for c in KEY_COLUMNS}), np.zeros(0, dtype=int),
+        keys = pd.DataFrame({"frame": pd.Series(dtype=np.int64), "hand_id": pd.Series(dtype=np.int64),
+                             "person": pd.Series(dtype=np.int64), "side": pd.Series(dtype=object)})[KEY_COLUMNS]
+        return cls(keys, np.zeros(0, dtype=int),
                    np.zeros((0, N_LANDMARKS, 3)), np.zeros(0, dtype=object), np.zeros((0, n_views), dtype=bool),
                    np.zeros((0, n_views)), np.zeros((0, N_LANDMARKS, n_views, 2)), np.zeros((0, N_LANDMARKS)))
 
