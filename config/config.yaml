@@ -156,6 +156,10 @@ association:
   merge_overlapping: true    # merge tracks that overlap in time but agree in 2D (one hand, two tracks)
   merge_min_agreement: 0.6    # fraction of each one's detections that must lie on the other's hand
   extend_backward: true    # attach one-view detections before a track's first triangulated frame
+  repair_splits: true    # cross-view repair: a clear stereo pair whose views sit on two tracks is given one
+  repair_gate_px: 8.0    # a clear pair's median reprojection error at most this ...
+  repair_margin_px: 3.0    # ... and lower by this than any other pair of either detection
+  repair_min_frames: 3    # clear pairs of the same two tracks a run needs to be repaired
   one_view_tracks: true    # detections no stereo track took, linked per camera: hands seen by one camera only,
                            # with a person and a side (their 3D needs mono.from_size)
   one_view_min_frames: 25    # detections such a hand needs

@@ -155,6 +155,10 @@ properties:
       merge_overlapping: {type: boolean, default: true}
       merge_min_agreement: {type: number, minimum: 0, maximum: 1, default: 0.6}
       extend_backward: {type: boolean, default: true}
+      repair_splits: {type: boolean, default: true}
+      repair_gate_px: {type: number, exclusiveMinimum: 0, default: 8.0}
+      repair_margin_px: {type: number, minimum: 0, default: 3.0}
+      repair_min_frames: {type: integer, minimum: 1, default: 3}
       one_view_tracks: {type: boolean, default: true}
       one_view_min_frames: {type: integer, minimum: 1, default: 25}
       forearm_mm: {type: number, minimum: 0, default: 250.0}

@@ -37,6 +37,10 @@ Method, per frame ``t``:
    track while its first one had lost its depth); tracklets of one hand separated by a gap are stitched
    (Hungarian on ends x starts, ``stitch_*``); tracks are extended backwards in time with one-view
    detections before their first triangulated frame (``extend_backward``).
+   Cross-view repair (``repair_splits``, :mod:`hands3d.association.repair`): once the session is tracked, a
+   run of clear stereo pairs (each detection's unique best pair) whose two views sit on two different tracks,
+   one of which holds an incompatible detection in the other view, is given the one track its 3D positions
+   continue; the conflict penalty of step 1 cannot keep a past mistake.
 5. Side per track (:mod:`hands3d.geometry.handedness`): each triangulated frame votes with its 3D chirality
    (``side_evidence_scale`` gives a full vote), except when the two views' MediaPipe labels disagree (one
    of them is then often a mirror-image fit); MediaPipe's labels only break ties (``side_label_weight``).
@@ -67,6 +71,7 @@ from hands3d.association.identity import persons_of_hands, side_score
 from hands3d.association.one_view import one_view_hands, same_hands
 from hands3d.association.pairing import stereo_candidates
 from hands3d.association.params import AssociationParams
+from hands3d.association.repair import repair_groups
 from hands3d.association.tracker import Tracker, extend_backward
 from hands3d.association.tracks import merge_overlapping, stitch_tracks
 from hands3d.association.views import ViewDetections, empty_tracks, load_views
@@ -120,6 +125,8 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
     groups = [[kept[k] for k in g] for g in groups_idx]
     if params.extend_backward:
         extend_backward([g[0] for g in groups], views, tracker.used, params)
+    if params.repair_splits:
+        groups = repair_groups(groups, views, candidates, tracker.used, params)
     persons = persons_of_hands(groups, cameras, params)
     scores = [side_score(g, views, params) for g in groups]
     sides = ["Right" if s >= 0 else "Left" for s in scores]

@@ -44,6 +44,10 @@ class AssociationParams(Settings, section="association"):
     merge_overlapping: bool = True  # merge tracks that overlap in time but agree in 2D (one hand, two tracks)
     merge_min_agreement: float = 0.6  # fraction of each one's detections that must lie on the other's hand
     extend_backward: bool = True  # attach one-view detections before a track's first triangulated frame
+    repair_splits: bool = True  # cross-view repair: clear stereo pairs on two tracks are given one (repair.py)
+    repair_gate_px: float = 8.0  # a clear pair's median reprojection error at most this ...
+    repair_margin_px: float = 3.0  # ... and lower by this than any other pair of either detection
+    repair_min_frames: int = 3  # clear pairs a split run needs to be repaired
     one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own
     one_view_min_frames: int = 25  # detections such a one-view hand needs
     # person and side

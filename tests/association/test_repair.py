@@ -1,0 +1,133 @@
+"""Cross-view repair (hands3d.association.repair): per-view tracks that diverged after a near miss in one view are
+put back together by the geometry; a geometric "ghost" of two one-view hands is not formed."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+
+from hands3d.association.associate import AssociationParams, associate
+from hands3d.association.pairing import stereo_candidates
+from hands3d.association.repair import clear_pairs, repair_groups, repair_labels
+from hands3d.association.tracks import Track
+from hands3d.association.views import load_views
+
+from fixtures import CAMERAS, hand_pose, render_detections, scene, smooth, wobble  # noqa: F401
+
+PARAMS = AssociationParams()
+KEYS = ("0/Right", "1/Left")
+
+
+def _handover(seed: int = 5, n: int = 90) -> tuple[dict[str, pd.DataFrame], pd.DataFrame]:
+    """Person 0's right hand reaches towards person 1's left hand, stays near it and goes back."""
+    reach = np.concatenate([smooth(30, np.array([-280.0, 50, 1450]), np.array([20.0, 50, 1330])),
+                            smooth(20, np.array([20.0, 50, 1330]), np.array([40.0, 60, 1320])),
+                            smooth(n - 50, np.array([40.0, 60, 1320]), np.array([-280.0, 50, 1450]))])
+    hands = scene(n, seed=seed, paths={"0/Right": reach})
+    return render_detections({k: hands[k] for k in KEYS}, seed=seed)
+
+
+def _truth_labels(landmarks, truth):
+    """Views, candidates and the true label (index in KEYS) of every detection row."""
+    views = load_views(landmarks, CAMERAS, 0.0)
+    cand = stereo_candidates(views[0], views[1], PARAMS)
+    labels = []
+    for v, view in enumerate(views):
+        mine = truth[truth["camera"] == CAMERAS[v].name].set_index(["frame", "detection"])["key"]
+        keys = mine.reindex(list(zip(view.frame.tolist(), view.detection.tolist()))).to_numpy()
+        labels.append(np.array([KEYS.index(k) for k in keys], dtype=np.int64))
+    return views, cand, labels
+
+
+def test_clear_pairs_are_each_detections_unique_best():
+    landmarks, truth = _handover()
+    views, cand, labels = _truth_labels(landmarks, truth)
+    clear = clear_pairs(cand, len(views[0]), len(views[1]), PARAMS.repair_gate_px, PARAMS.repair_margin_px)
+    same = labels[0][cand.row_a] == labels[1][cand.row_b]
+    assert clear.sum() > 0.9 * len(views[0])  # nearly every frame's true pairs are clear ...
+    assert not (clear & ~same).any()  # ... and no pair of two different hands is
+    for v, rows in ((0, cand.row_a), (1, cand.row_b)):
+        assert np.bincount(rows[clear], minlength=len(views[v])).max() == 1
+
+
+def test_views_swapped_in_one_camera_after_a_near_miss_are_repaired():
+    landmarks, truth = _handover()
+    views, cand, labels = _truth_labels(landmarks, truth)
+    diverged = [lab.copy() for lab in labels]
+    late = views[1].frame >= 50  # from frame 50 on, camera 2's detections sit on the other hand's track
+    diverged[1][late] = 1 - diverged[1][late]
+    repair = repair_labels(diverged, views, cand, PARAMS)
+    assert sorted((a, b) for a, b, *_ in repair.runs) == [(0, 1), (1, 0)]
+    assert all(start == 50 for _, _, start, _, _ in repair.runs)
+    for v in (0, 1):
+        np.testing.assert_array_equal(diverged[v], labels[v])
+
+
+def test_a_reaching_hand_taken_by_the_partners_track_in_one_view_gets_both_views_back():
+    landmarks, truth = _handover()
+    views, cand, labels = _truth_labels(landmarks, truth)
+    diverged = [lab.copy() for lab in labels]
+    late = views[1].frame >= 50
+    # camera 2's view of the reaching hand (0) continues on the partner's track (1); the partner's own view
+    # there is left without a track
+    diverged[1][late & (labels[1] == 0)] = 1
+    diverged[1][late & (labels[1] == 1)] = -1
+    repair_labels(diverged, views, cand, PARAMS)
+    for v in (0, 1):
+        np.testing.assert_array_equal(diverged[v], labels[v])
+
+
+def test_repaired_hands_are_rebuilt_with_their_stereo_frames():
+    landmarks, truth = _handover()
+    views, cand, labels = _truth_labels(landmarks, truth)
+    diverged = [lab.copy() for lab in labels]
+    late = views[1].frame >= 50
+    diverged[1][late] = 1 - diverged[1][late]
+    groups = []
+    for g in (0, 1):
+        track = Track(index=g, joints=np.zeros((21, 3)), velocity=np.zeros(3), first_frame=0, last_frame=89)
+        track.observations = sorted((int(views[v].frame[r]), v, int(r)) for v in (0, 1)
+                                    for r in np.flatnonzero(diverged[v] == g))
+        groups.append([track])
+    used = [np.ones(len(v), dtype=bool) for v in views]
+    repaired = repair_groups(groups, views, cand, used, PARAMS)
+    assert len(repaired) == 2
+    for g, group in enumerate(repaired):
+        (track,) = group
+        both = np.intersect1d(views[0].frame[labels[0] == g], views[1].frame[labels[1] == g])
+        assert track.stereo_frames == both.tolist()
+        for frame, v, row in track.observations:
+            assert labels[v][row] == g and views[v].frame[row] == frame
+        assert len(track.stereo_joints) == len(track.stereo_votes) == both.size
+    assert all(u.all() for u in used)
+
+
+def test_ghost_of_two_one_view_hands_is_not_formed():
+    # A (camera 1 only, from frame 20) and B (camera 2 only) triangulate exactly to one plausible hand; each
+    # track is consistent on its own, so the clear pair they form is not taken for a split
+    n = 50
+    c1, c2 = CAMERAS[0].center, CAMERAS[1].center
+    g_path = np.array([0.0, 50.0, 1300.0]) + wobble(n, 11, amplitude=15.0)
+    ghost = np.array([hand_pose("Right", g_path[f], np.array([1.0, 0.0, 0.2]), 0.4) for f in range(n)])
+    hands = {"0/Right": c1 + 1.12 * (ghost - c1), "1/Left": c2 + 0.88 * (ghost - c2)}
+    late = np.arange(n) >= 20
+    landmarks, truth = render_detections(hands, seed=11, drop={("0/Right", 1): late, ("1/Left", 0): late},
+                                         noise_px=2.0)
+    views, cand, labels = _truth_labels(landmarks, truth)
+    clear = clear_pairs(cand, len(views[0]), len(views[1]), PARAMS.repair_gate_px, PARAMS.repair_margin_px)
+    assert (clear & (labels[0][cand.row_a] != labels[1][cand.row_b])).sum() >= 20  # the ghost is clear
+    before = [lab.copy() for lab in labels]
+    assert repair_labels(labels, views, cand, PARAMS).runs == []
+    for v in (0, 1):
+        np.testing.assert_array_equal(labels[v], before[v])
+
+
+def test_association_with_and_without_repair_agree_where_nothing_diverged():
+    landmarks, truth = _handover()
+    on = associate(landmarks, CAMERAS, PARAMS)
+    off = associate(landmarks, CAMERAS, replace(PARAMS, repair_splits=False))
+    pd.testing.assert_frame_equal(on, off)
+    merged = truth.merge(on, on=["frame", "camera", "detection"])
+    assert (merged.groupby("key")["hand_id"].nunique() == 1).all()
