@@ -289,3 +289,15 @@ def body_at(offset: tuple[float, float, float], turn: float = 0.0) -> np.ndarray
 def views_of(body: np.ndarray, cameras: list[Camera]) -> np.ndarray:
     """(V, 33, 2) pixels of one body (33, 3) in every camera."""
     return np.stack([project(body, camera) for camera in cameras])
+
+
+def ghost_scene(n: int = 50) -> tuple[dict[str, np.ndarray], dict[tuple[str, int], np.ndarray]]:
+    """Hands A and B placed so that A in camera 1 and B in camera 2 triangulate exactly to one plausible hand G
+    (A = G pushed along camera 1's rays, B = G pulled along camera 2's rays); from frame 20 camera 2 loses A
+    and camera 1 loses B. Returns (hands, drop) for :func:`render_detections`."""
+    c1, c2 = CAMERAS[0].center, CAMERAS[1].center
+    g_path = np.array([0.0, 50.0, 1300.0]) + wobble(n, 11, amplitude=15.0)
+    ghost = np.array([hand_pose("Right", g_path[f], np.array([1.0, 0.0, 0.2]), 0.4) for f in range(n)])
+    hands = {"0/Right": c1 + 1.12 * (ghost - c1), "1/Left": c2 + 0.88 * (ghost - c2)}
+    late = np.arange(n) >= 20
+    return hands, {("0/Right", 1): late, ("1/Left", 0): late}

@@ -24,6 +24,7 @@ from fixtures import (  # noqa: F401
     CAMERAS,
     HEIGHT,
     WIDTH,
+    ghost_scene,
     hand_pose,
     hand_template,
     look_at,
@@ -267,13 +268,7 @@ def test_ghost_pair_consistent_with_both_views_is_rejected_by_the_tracks():
     # hand G (A = G pushed along camera 1's rays, B = G pulled along camera 2's rays). While both cameras
     # see both hands the tracks are established; then camera 1 loses B and camera 2 loses A: the geometric
     # "ghost" pair (A in camera 1, B in camera 2) must not be formed.
-    n = 50
-    c1, c2 = CAMERAS[0].center, CAMERAS[1].center
-    g_path = np.array([0.0, 50.0, 1300.0]) + wobble(n, 11, amplitude=15.0)
-    ghost = np.array([hand_pose("Right", g_path[f], np.array([1.0, 0.0, 0.2]), 0.4) for f in range(n)])
-    hands = {"0/Right": c1 + 1.12 * (ghost - c1), "1/Left": c2 + 0.88 * (ghost - c2)}
-    late = np.arange(n) >= 20
-    drop = {("0/Right", 1): late, ("1/Left", 0): late}
+    hands, drop = ghost_scene()
     landmarks, truth = render_detections(hands, seed=11, drop=drop, noise_px=2.0)
     # the ghost really is geometrically consistent: pairing without tracks would accept it
     lone = {k: v[20:] for k, v in hands.items()}

@@ -14,7 +14,7 @@ from hands3d.association.repair import clear_pairs, repair_groups, repair_labels
 from hands3d.association.tracks import Track
 from hands3d.association.views import load_views
 
-from fixtures import CAMERAS, hand_pose, render_detections, scene, smooth, wobble  # noqa: F401
+from fixtures import CAMERAS, ghost_scene, render_detections, scene, smooth
 
 PARAMS = AssociationParams()
 KEYS = ("0/Right", "1/Left")
@@ -27,6 +27,15 @@ def _handover(seed: int = 5, n: int = 90) -> tuple[dict[str, pd.DataFrame], pd.D
                             smooth(n - 50, np.array([40.0, 60, 1320]), np.array([-280.0, 50, 1450]))])
     hands = scene(n, seed=seed, paths={"0/Right": reach})
     return render_detections({k: hands[k] for k in KEYS}, seed=seed)
+
+
+def _diverged(cases):
+    """The handover's views, candidates, true labels and labels changed by `cases(labels, late)` in camera 2
+    from frame 50 on (a copy)."""
+    views, cand, labels = _truth_labels(*_handover())
+    diverged = [lab.copy() for lab in labels]
+    cases(diverged[1], labels[1], views[1].frame >= 50)
+    return views, cand, labels, diverged
 
 
 def _truth_labels(landmarks, truth):
@@ -52,12 +61,12 @@ def test_clear_pairs_are_each_detections_unique_best():
         assert np.bincount(rows[clear], minlength=len(views[v])).max() == 1
 
 
+def _swap(diverged, truth, late):
+    diverged[late] = 1 - truth[late]  # camera 2's detections sit on the other hand's track
+
+
 def test_views_swapped_in_one_camera_after_a_near_miss_are_repaired():
-    landmarks, truth = _handover()
-    views, cand, labels = _truth_labels(landmarks, truth)
-    diverged = [lab.copy() for lab in labels]
-    late = views[1].frame >= 50  # from frame 50 on, camera 2's detections sit on the other hand's track
-    diverged[1][late] = 1 - diverged[1][late]
+    views, cand, labels, diverged = _diverged(_swap)
     repair = repair_labels(diverged, views, cand, PARAMS)
     assert sorted((a, b) for a, b, *_ in repair.runs) == [(0, 1), (1, 0)]
     assert all(start == 50 for _, _, start, _, _ in repair.runs)
@@ -66,25 +75,20 @@ def test_views_swapped_in_one_camera_after_a_near_miss_are_repaired():
 
 
 def test_a_reaching_hand_taken_by_the_partners_track_in_one_view_gets_both_views_back():
-    landmarks, truth = _handover()
-    views, cand, labels = _truth_labels(landmarks, truth)
-    diverged = [lab.copy() for lab in labels]
-    late = views[1].frame >= 50
-    # camera 2's view of the reaching hand (0) continues on the partner's track (1); the partner's own view
-    # there is left without a track
-    diverged[1][late & (labels[1] == 0)] = 1
-    diverged[1][late & (labels[1] == 1)] = -1
+    def taken(diverged, truth, late):
+        # camera 2's view of the reaching hand (0) continues on the partner's track (1); the partner's own view
+        # there is left without a track
+        diverged[late & (truth == 0)] = 1
+        diverged[late & (truth == 1)] = -1
+
+    views, cand, labels, diverged = _diverged(taken)
     repair_labels(diverged, views, cand, PARAMS)
     for v in (0, 1):
         np.testing.assert_array_equal(diverged[v], labels[v])
 
 
 def test_repaired_hands_are_rebuilt_with_their_stereo_frames():
-    landmarks, truth = _handover()
-    views, cand, labels = _truth_labels(landmarks, truth)
-    diverged = [lab.copy() for lab in labels]
-    late = views[1].frame >= 50
-    diverged[1][late] = 1 - diverged[1][late]
+    views, cand, labels, diverged = _diverged(_swap)
     groups = []
     for g in (0, 1):
         track = Track(index=g, joints=np.zeros((21, 3)), velocity=np.zeros(3), first_frame=0, last_frame=89)
@@ -107,14 +111,8 @@ def test_repaired_hands_are_rebuilt_with_their_stereo_frames():
 def test_ghost_of_two_one_view_hands_is_not_formed():
     # A (camera 1 only, from frame 20) and B (camera 2 only) triangulate exactly to one plausible hand; each
     # track is consistent on its own, so the clear pair they form is not taken for a split
-    n = 50
-    c1, c2 = CAMERAS[0].center, CAMERAS[1].center
-    g_path = np.array([0.0, 50.0, 1300.0]) + wobble(n, 11, amplitude=15.0)
-    ghost = np.array([hand_pose("Right", g_path[f], np.array([1.0, 0.0, 0.2]), 0.4) for f in range(n)])
-    hands = {"0/Right": c1 + 1.12 * (ghost - c1), "1/Left": c2 + 0.88 * (ghost - c2)}
-    late = np.arange(n) >= 20
-    landmarks, truth = render_detections(hands, seed=11, drop={("0/Right", 1): late, ("1/Left", 0): late},
-                                         noise_px=2.0)
+    hands, drop = ghost_scene()
+    landmarks, truth = render_detections(hands, seed=11, drop=drop, noise_px=2.0)
     views, cand, labels = _truth_labels(landmarks, truth)
     clear = clear_pairs(cand, len(views[0]), len(views[1]), PARAMS.repair_gate_px, PARAMS.repair_margin_px)
     assert (clear & (labels[0][cand.row_a] != labels[1][cand.row_b])).sum() >= 20  # the ghost is clear

@@ -19,7 +19,6 @@ from the perturbed cameras (no guard), and the perturbed camera's remaining erro
 
 from __future__ import annotations
 
-import argparse
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -29,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from hands3d.analysis.comparison import finished_run
+from hands3d.analysis.run_cli import run_parser
 from hands3d.association.params import AssociationParams
 from hands3d.association.persons import BodyIdentityParams, associate_with_bodies
 from hands3d.evaluation.metrics import EvaluationParams, evaluate
@@ -127,10 +127,7 @@ def unbiased_row(points: np.ndarray, weights: np.ndarray, true_cameras: Sequence
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--workdir", required=True, help="working directory of a finished run")
-    parser.add_argument("--configfile", default="config.yaml", help="its config, relative to --workdir")
-    parser.add_argument("--session", required=True)
+    parser = run_parser(__doc__)
     parser.add_argument("--camera", type=int, default=1, help="index of the perturbed camera (0 is fixed)")
     parser.add_argument("--perturbations", nargs="+", default=["0:0", "0.5:10", "1:20", "2:40"],
                         help="rotation_deg:translation_mm pairs")

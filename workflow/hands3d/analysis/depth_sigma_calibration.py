@@ -15,7 +15,6 @@ views, what ``filtering.landmark_sigma_px`` should be.
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import replace
 from pathlib import Path
 from typing import Sequence
@@ -24,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from hands3d.analysis.comparison import finished_run
+from hands3d.analysis.run_cli import run_parser
 from hands3d.evaluation.metrics import match_hands
 from hands3d.geometry.camera import Camera
 from hands3d.handframes import HandFrames, project_views, stack_points
@@ -91,10 +91,7 @@ def by_sigma(points: pd.DataFrame, n_bins: int = 4) -> pd.DataFrame:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--workdir", required=True, help="working directory of a finished run with ground truth")
-    parser.add_argument("--configfile", default="config.yaml", help="its config, relative to --workdir")
-    parser.add_argument("--session", required=True)
+    parser = run_parser(__doc__, ground_truth=True)
     parser.add_argument("--landmark-sigma-px", type=float, help="filtering.landmark_sigma_px")
     parser.add_argument("--mono-depth-sigma-mm", type=float, help="mono.depth_sigma_mm")
     parser.add_argument("--mono-depth-sigma-growth-mm", type=float, help="mono.depth_sigma_growth_mm")

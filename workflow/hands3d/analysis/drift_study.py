@@ -18,7 +18,6 @@ then the worst case; then the drift time.
 
 from __future__ import annotations
 
-import argparse
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -27,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from hands3d.analysis.comparison import finished_run
+from hands3d.analysis.run_cli import run_parser
 from hands3d.association.params import AssociationParams
 from hands3d.association.persons import BodyIdentityParams, associate_with_bodies
 from hands3d.geometry.camera import Camera
@@ -60,10 +60,7 @@ def axes(n_random: int, seed: int) -> dict[str, np.ndarray]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--workdir", required=True, help="working directory of a finished run")
-    parser.add_argument("--configfile", default="config.yaml", help="its config, relative to --workdir")
-    parser.add_argument("--session", required=True)
+    parser = run_parser(__doc__)
     parser.add_argument("--camera", type=int, default=1, help="index of the bumped camera (0 is the reference)")
     parser.add_argument("--degrees", type=float, default=1.0)
     parser.add_argument("--frames", type=int, nargs="+", default=[40, 75, 110], help="first frames of the bump")

@@ -17,13 +17,13 @@ machine's) in place of the run's own.
 
 from __future__ import annotations
 
-import argparse
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
 
 from hands3d.analysis.comparison import finished_run
+from hands3d.analysis.run_cli import run_parser
 from hands3d.association.params import AssociationParams
 from hands3d.association.persons import BodyIdentityParams, associate_with_bodies
 from hands3d.evaluation.metrics import EvaluationParams, evaluate
@@ -61,10 +61,7 @@ def session_figures(landmarks: Mapping[str, pd.DataFrame], bodies: Mapping[str, 
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--workdir", required=True, help="working directory of a finished run")
-    parser.add_argument("--configfile", default="config.yaml", help="its config, relative to --workdir")
-    parser.add_argument("--session", required=True)
+    parser = run_parser(__doc__)
     parser.add_argument("--draws", type=int, default=20)
     parser.add_argument("--noise-px", type=float, default=0.5)
     parser.add_argument("--drop", type=float, default=0.05)

@@ -27,7 +27,6 @@ independent Gaussian noise of MediaPipe's measured 2D error on this session.
 
 from __future__ import annotations
 
-import argparse
 import logging
 from dataclasses import replace
 from typing import Sequence
@@ -36,6 +35,7 @@ import numpy as np
 import pandas as pd
 
 from hands3d.analysis.comparison import finished_run
+from hands3d.analysis.run_cli import run_parser
 from hands3d.evaluation.oracle import associate_oracle
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import project, undistort_normalized
@@ -151,10 +151,7 @@ def end_to_end(run, oracle: pd.DataFrame, params: ReconstructionParams) -> pd.Da
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--workdir", required=True, help="working directory of a finished run with ground truth")
-    parser.add_argument("--configfile", default="config.yaml", help="its config, relative to --workdir")
-    parser.add_argument("--session", required=True)
+    parser = run_parser(__doc__, ground_truth=True)
     parser.add_argument("--without-size", action="store_true", help="the run's mono.from_size (default: on)")
     parser.add_argument("--late-from", type=float, default=0.5, help="'late' variant: hidden from this fraction on")
     args = parser.parse_args()

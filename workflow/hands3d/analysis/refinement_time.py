@@ -14,7 +14,6 @@ three adjustments, drift detection), its candidates and its drift detection alon
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 from typing import Mapping
@@ -23,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from hands3d.analysis.comparison import finished_run
+from hands3d.analysis.run_cli import run_parser
 from hands3d.io.tables import read_table
 from hands3d.reconstruction.calibration_refinement import RefinementParams, stereo_candidates
 from hands3d.reconstruction.drift import detect_drift, refine_and_detect
@@ -44,10 +44,7 @@ def tiled(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, tiles: in
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--workdir", required=True, help="working directory of a finished run")
-    parser.add_argument("--configfile", default="config.yaml", help="its config, relative to --workdir")
-    parser.add_argument("--session", required=True)
+    parser = run_parser(__doc__)
     parser.add_argument("--tiles", type=int, default=1, help="copies of the session one after the other")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--mode", default="extrinsics", choices=["extrinsics", "extrinsics+focal"])
