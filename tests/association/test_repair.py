@@ -14,7 +14,7 @@ from hands3d.association.repair import clear_pairs, repair_groups, repair_labels
 from hands3d.association.tracks import Track
 from hands3d.association.views import load_views
 
-from fixtures import CAMERAS, ghost_scene, render_detections, scene, smooth
+from fixtures import CAMERAS, ghost_scene, hand_pose, render_detections, scene, smooth, wobble
 
 PARAMS = AssociationParams()
 KEYS = ("0/Right", "1/Left")
@@ -129,3 +129,31 @@ def test_association_with_and_without_repair_agree_where_nothing_diverged():
     pd.testing.assert_frame_equal(on, off)
     merged = truth.merge(on, on=["frame", "camera", "detection"])
     assert (merged.groupby("key")["hand_id"].nunique() == 1).all()
+
+
+def test_two_one_view_hands_paired_into_a_ghost_are_dropped():
+    # hand A is seen by camera 1 only and hand B by camera 2 only, for the whole session; B is A's ghost partner
+    # (camera 2's view of the hand that A's camera-1 view triangulates to) with its fingers curled further, so
+    # the pair is admissible but reprojects worse than the two true hands' pairs
+    n = 60
+    c1, c2 = CAMERAS[0].center, CAMERAS[1].center
+    g_path = np.array([0.0, 50.0, 1300.0]) + wobble(n, 11, amplitude=15.0)
+    ghost = {curl: np.array([hand_pose("Right", g_path[f], np.array([1.0, 0.0, 0.2]), curl) for f in range(n)])
+             for curl in (0.4, 0.6)}
+    hands = scene(n, seed=4)
+    hands = {"0/Left": hands["0/Left"], "1/Right": hands["1/Right"],
+             "0/Right": c1 + 1.12 * (ghost[0.4] - c1), "1/Left": c2 + 0.88 * (ghost[0.6] - c2)}
+    always = np.ones(n, dtype=bool)
+    landmarks, truth = render_detections(hands, seed=4, noise_px=2.0,
+                                         drop={("0/Right", 1): always, ("1/Left", 0): always})
+
+    def ids(params):
+        merged = truth.merge(associate(landmarks, CAMERAS, params), on=["frame", "camera", "detection"])
+        return {k: set(merged.loc[merged["key"] == k, "hand_id"]) for k in hands}
+
+    kept = ids(PARAMS)
+    assert not kept["0/Right"] & kept["1/Left"]  # A and B never share a hand
+    assert len(kept["0/Left"]) == len(kept["1/Right"]) == 1 and not kept["0/Left"] & kept["1/Right"]
+    formed = ids(replace(PARAMS, ghost_cost_ratio=0.0))
+    assert formed["0/Right"] & formed["1/Left"]  # without the check the ghost is a hand
+    assert formed["0/Left"] == kept["0/Left"] and formed["1/Right"] == kept["1/Right"]

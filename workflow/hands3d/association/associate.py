@@ -41,6 +41,8 @@ Method, per frame ``t``:
    run of clear stereo pairs (each detection's unique best pair) whose two views sit on two different tracks,
    one of which holds an incompatible detection in the other view, is given the one track its 3D positions
    continue; the conflict penalty of step 1 cannot keep a past mistake.
+   Ghosts (``ghost_cost_ratio``): a hand whose stereo pairs reproject that many times worse (median) than the
+   session's pairs is two hands each seen by one camera; it is dropped and its detections left to step 7.
 5. Side per track (:mod:`hands3d.geometry.handedness`): each triangulated frame votes with its 3D chirality
    (``side_evidence_scale`` gives a full vote), except when the two views' MediaPipe labels disagree (one
    of them is then often a mirror-image fit); MediaPipe's labels only break ties (``side_label_weight``).
@@ -71,7 +73,7 @@ from hands3d.association.identity import persons_of_hands, side_score
 from hands3d.association.one_view import one_view_hands, same_hands
 from hands3d.association.pairing import stereo_candidates
 from hands3d.association.params import AssociationParams
-from hands3d.association.repair import repair_groups
+from hands3d.association.repair import drop_ghost_hands, repair_groups
 from hands3d.association.tracker import Tracker, extend_backward
 from hands3d.association.tracks import merge_overlapping, stitch_tracks
 from hands3d.association.views import ViewDetections, empty_tracks, load_views
@@ -127,6 +129,7 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
         extend_backward([g[0] for g in groups], views, tracker.used, params)
     if params.repair_splits:
         groups = repair_groups(groups, views, candidates, tracker.used, params)
+    groups = drop_ghost_hands(groups, views, candidates, tracker.used, params)
     persons = persons_of_hands(groups, cameras, params)
     scores = [side_score(g, views, params) for g in groups]
     sides = ["Right" if s >= 0 else "Left" for s in scores]

@@ -254,3 +254,45 @@ def repair_groups(groups: list[list[Track]], views: list[ViewDetections], cand: 
              repair.relabelled[0], repair.relabelled[1],
              sum(int(((b >= 0) & (lab < 0)).sum()) for b, lab in zip(before, labels)), len(out), len(groups))
     return out
+
+
+def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: StereoCandidates, ratio: float
+                ) -> tuple[list[int], np.ndarray]:
+    """Hands whose stereo pairs reproject `ratio` times worse than the session's pairs: two hands, each seen by
+    one camera, whose views happen to triangulate into a plausible hand (a hand never seen by both cameras pairs
+    with another such hand more easily than with nothing).
+
+    A hand's pairs are the frames where it holds a detection of views 0 and 1 that form an admissible pair; its
+    cost is their median reprojection error (px); the session's is the median over every hand's pairs.
+    Returns (the ghost groups' indices, (G,) each group's median pair cost, NaN without pairs)."""
+    labels = [np.full(len(v), -1, dtype=np.int64) for v in views]
+    for g, group in enumerate(groups):
+        for tr in group:
+            for _, c, row in tr.observations:
+                labels[c][row] = g
+    pairs = np.flatnonzero(_agreed(labels[0], labels[1], cand))
+    owner = labels[0][cand.row_a[pairs]]
+    cost = cand.cost[pairs]
+    medians = np.array([np.median(cost[owner == g]) if (owner == g).any() else np.nan for g in range(len(groups))])
+    if ratio <= 0 or pairs.size == 0:
+        return [], medians
+    reference = float(np.median(cost))
+    return [g for g in range(len(groups)) if medians[g] > ratio * reference], medians
+
+
+def drop_ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: StereoCandidates,
+                     used: list[np.ndarray], params: AssociationParams) -> list[list[Track]]:
+    """The hands without the ghosts of :func:`ghost_hands` (``ghost_cost_ratio``); their detections are freed for
+    the one-view hands (`used` is updated)."""
+    ghosts, medians = ghost_hands(groups, views, cand, params.ghost_cost_ratio)
+    if not ghosts:
+        return groups
+    for g in ghosts:
+        for tr in groups[g]:
+            for _, c, row in tr.observations:
+                used[c][row] = False
+    finite = medians[np.isfinite(medians)]
+    log.info("association: %d hand(s) dropped as ghosts of two one-view hands (median pair error %s px; the "
+             "session's hands %s px)", len(ghosts), ", ".join(f"{medians[g]:.1f}" for g in ghosts),
+             ", ".join(f"{m:.1f}" for m in finite))
+    return [group for g, group in enumerate(groups) if g not in set(ghosts)]
