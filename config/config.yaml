@@ -160,8 +160,9 @@ association:
   repair_gate_px: 8.0    # a clear pair's median reprojection error at most this ...
   repair_margin_px: 3.0    # ... and lower by this than any other pair of either detection
   repair_min_frames: 3    # clear pairs of the same two tracks a run needs to be repaired
-  ghost_cost_ratio: 2.0    # a hand whose pairs' median reprojection error is this many times the session's is
-                           # two one-view hands paired by accident: dropped (0: never)
+  ghost_cost_ratio: 0.0    # > 0: a hand whose pairs' median reprojection error is this many times the session's
+                           # is taken for two one-view hands paired by accident and dropped; 0 (default): never
+                           # (at 2.0 it removes ghosts but also true hands: README, "Scenario benchmark")
   one_view_tracks: true    # detections no stereo track took, linked per camera: hands seen by one camera only,
                            # with a person and a side (their 3D needs mono.from_size)
   one_view_min_frames: 25    # detections such a hand needs

@@ -151,9 +151,9 @@ def test_two_one_view_hands_paired_into_a_ghost_are_dropped():
         merged = truth.merge(associate(landmarks, CAMERAS, params), on=["frame", "camera", "detection"])
         return {k: set(merged.loc[merged["key"] == k, "hand_id"]) for k in hands}
 
-    kept = ids(PARAMS)
+    kept = ids(replace(PARAMS, ghost_cost_ratio=2.0))
     assert not kept["0/Right"] & kept["1/Left"]  # A and B never share a hand
     assert len(kept["0/Left"]) == len(kept["1/Right"]) == 1 and not kept["0/Left"] & kept["1/Right"]
-    formed = ids(replace(PARAMS, ghost_cost_ratio=0.0))
+    formed = ids(PARAMS)  # the check is off by default
     assert formed["0/Right"] & formed["1/Left"]  # without the check the ghost is a hand
     assert formed["0/Left"] == kept["0/Left"] and formed["1/Right"] == kept["1/Right"]

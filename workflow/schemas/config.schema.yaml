@@ -159,7 +159,7 @@ properties:
       repair_gate_px: {type: number, exclusiveMinimum: 0, default: 8.0}
       repair_margin_px: {type: number, minimum: 0, default: 3.0}
       repair_min_frames: {type: integer, minimum: 1, default: 3}
-      ghost_cost_ratio: {type: number, minimum: 0, default: 2.0}
+      ghost_cost_ratio: {type: number, minimum: 0, default: 0.0}
       one_view_tracks: {type: boolean, default: true}
       one_view_min_frames: {type: integer, minimum: 1, default: 25}
       forearm_mm: {type: number, minimum: 0, default: 250.0}

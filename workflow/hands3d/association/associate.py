@@ -41,8 +41,9 @@ Method, per frame ``t``:
    run of clear stereo pairs (each detection's unique best pair) whose two views sit on two different tracks,
    one of which holds an incompatible detection in the other view, is given the one track its 3D positions
    continue; the conflict penalty of step 1 cannot keep a past mistake.
-   Ghosts (``ghost_cost_ratio``): a hand whose stereo pairs reproject that many times worse (median) than the
-   session's pairs is two hands each seen by one camera; it is dropped and its detections left to step 7.
+   Ghosts (``ghost_cost_ratio``, off by default): a hand whose stereo pairs reproject that many times worse
+   (median) than the session's pairs is taken for two hands each seen by one camera; it is dropped and its
+   detections left to step 7.
 5. Side per track (:mod:`hands3d.geometry.handedness`): each triangulated frame votes with its 3D chirality
    (``side_evidence_scale`` gives a full vote), except when the two views' MediaPipe labels disagree (one
    of them is then often a mirror-image fit); MediaPipe's labels only break ties (``side_label_weight``).

@@ -48,7 +48,8 @@ class AssociationParams(Settings, section="association"):
     repair_gate_px: float = 8.0  # a clear pair's median reprojection error at most this ...
     repair_margin_px: float = 3.0  # ... and lower by this than any other pair of either detection
     repair_min_frames: int = 3  # clear pairs a split run needs to be repaired
-    ghost_cost_ratio: float = 2.0  # a hand whose pairs' median error exceeds this times the session's is a ghost
+    ghost_cost_ratio: float = 0.0  # > 0: a hand whose pairs' median error exceeds this times the session's is a
+    # ghost and dropped (off by default: at 2 it also drops true hands, README "Scenario benchmark")
     one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own
     one_view_min_frames: int = 25  # detections such a one-view hand needs
     # person and side
