@@ -1,6 +1,6 @@
 """Snakemake adapter: per-session summary and, where ground truth exists, its metrics."""
 
-from hands3d.evaluation.identity import identity_pairing_metrics
+from hands3d.evaluation.identity import identity_pairing_metrics, track_identity_metrics
 from hands3d.evaluation.metrics import EvaluationParams, detected_by_oracle, evaluate
 from hands3d.evaluation.oracle import associate_oracle
 from hands3d.evaluation.summary import session_summary
@@ -24,6 +24,7 @@ if snakemake.input.ground_truth:
     detected = detected_by_oracle(oracle, stack_points(truth, ["frame", "person", "side"]).keys)
     metrics = evaluate(hands3d, truth, session.cameras, match_threshold=params.match_threshold, detected=detected)
     metrics.update(identity_pairing_metrics(oracle, tracks))
+    metrics.update(track_identity_metrics(oracle, tracks))
     raw_metrics = evaluate(raw, truth, session.cameras, match_threshold=params.match_threshold)
 summary = session_summary(session.name, session.landmarks, frames, tracks,
                           hands3d, metrics, raw, raw_metrics)

@@ -118,3 +118,33 @@ def test_a_session_without_detections_has_no_pair_frames():
     metrics = identity_pairing_metrics(empty_tracks(), empty_tracks())
     assert metrics["pair_frames"] == 0 and metrics["confusions"] == 0
     assert np.isnan(metrics["split_pair_fraction"])
+
+
+def _with_identity(tracks: pd.DataFrame, person: dict[int, int], side: dict[int, str]) -> pd.DataFrame:
+    return tracks.assign(person=tracks["hand_id"].map(person), side=tracks["hand_id"].map(side))
+
+
+def test_track_identity_counts_one_view_tracks_and_allows_swapped_person_numbers():
+    from hands3d.evaluation.identity import track_identity_metrics
+
+    oracle = oracle_table()
+    tracks = correct_tracks(oracle)
+    # (0, Right) in FC2 is a track of its own (hand_id 7, seen by FC2 only) with the wrong side, which leaves its
+    # FC1 track (hand_id 1) seen by FC1 only: two one-view tracks
+    tracks = reassign(tracks, range(FRAMES), "FC2", 1, 7)
+    labelled = _with_identity(tracks, {0: 1, 1: 1, 7: 1}, {0: "Left", 1: "Right", 7: "Left"})  # persons swapped
+    metrics = track_identity_metrics(oracle, labelled)
+    assert metrics["track_person_accuracy"] == 1.0  # numbering 1 for the true person 0 throughout
+    assert metrics["track_side_accuracy"] == pytest.approx(3 / 4)
+    assert metrics["one_view_detections"] == 2 * FRAMES
+    assert metrics["one_view_person_accuracy"] == 1.0 and metrics["one_view_side_accuracy"] == 0.5
+    # one-view track of the other person: wrong under the session's numbering
+    labelled = _with_identity(tracks, {0: 1, 1: 1, 7: 0}, {0: "Left", 1: "Right", 7: "Right"})
+    metrics = track_identity_metrics(oracle, labelled)
+    assert metrics["one_view_person_accuracy"] == 0.5 and metrics["one_view_side_accuracy"] == 1.0
+    assert metrics["track_person_accuracy"] == pytest.approx(3 / 4)
+    # without one-view tracks
+    metrics = track_identity_metrics(oracle, _with_identity(correct_tracks(oracle), {0: 0, 1: 0},
+                                                            {0: "Left", 1: "Right"}))
+    assert metrics["one_view_detections"] == 0 and np.isnan(metrics["one_view_person_accuracy"])
+    assert metrics["track_person_accuracy"] == metrics["track_side_accuracy"] == 1.0

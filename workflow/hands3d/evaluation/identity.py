@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-__all__ = ["view_assignments", "pair_frames", "confusions", "identity_pairing_metrics", "pairing_summary"]
+__all__ = ["view_assignments", "pair_frames", "confusions", "identity_pairing_metrics", "pairing_summary",
+           "track_identity_metrics"]
 
 #: hand_id of a detection the association did not assign
 UNASSIGNED = -1
@@ -129,3 +130,37 @@ def identity_pairing_metrics(oracle: pd.DataFrame, tracks: pd.DataFrame) -> dict
     assignments = view_assignments(oracle, tracks)
     pairs = pair_frames(assignments)
     return pairing_summary(pairs, confusions(pairs, assignments))
+
+
+def track_identity_metrics(oracle: pd.DataFrame, tracks: pd.DataFrame) -> dict[str, Any]:
+    """Person and side of the tracks themselves, per detection, also where no 3D hand was made (a hand seen by
+    one camera only has a track, a person and a side even without 3D).
+
+    Over every detection perfect association puts on a ground-truth hand and the association gave a hand_id:
+    track_person_accuracy (the persons' numbering may be swapped as a whole: the better of the two),
+    track_side_accuracy; and the same over the detections of one-view tracks (hand_ids whose detections all lie
+    in one camera), with the numbering of the whole session: one_view_person_accuracy, one_view_side_accuracy,
+    one_view_detections. NaN where there is no such detection.
+    """
+    keys = ["frame", "camera", "detection"]
+    truth = oracle[keys + ["person", "side"]].astype({"frame": int, "detection": int, "person": int})
+    mine = tracks[keys + ["hand_id", "person", "side"]].astype({"frame": int, "detection": int, "hand_id": int,
+                                                                 "person": int})
+    m = truth.merge(mine, on=keys, suffixes=("_true", ""))
+    nan = float("nan")
+    if m.empty:
+        return {"track_person_accuracy": nan, "track_side_accuracy": nan, "one_view_person_accuracy": nan,
+                "one_view_side_accuracy": nan, "one_view_detections": 0}
+    same = float((m["person"] == m["person_true"]).mean())
+    person_ok = (m["person"] == m["person_true"]) if same >= 0.5 else (m["person"] == 1 - m["person_true"])
+    side_ok = m["side"] == m["side_true"]
+    cameras = mine.groupby("hand_id")["camera"].nunique()
+    one = m["hand_id"].isin(cameras[cameras == 1].index).to_numpy()
+    return {
+        "track_person_accuracy": float(person_ok.mean()),
+        "track_side_accuracy": float(side_ok.mean()),
+        "one_view_person_accuracy": float(person_ok[one].mean()) if one.any() else nan,
+        "one_view_side_accuracy": float(side_ok[one].mean()) if one.any() else nan,
+        "one_view_detections": int(one.sum()),
+    }
+
