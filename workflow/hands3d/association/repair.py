@@ -284,6 +284,8 @@ def drop_ghost_hands(groups: list[list[Track]], views: list[ViewDetections], can
                      used: list[np.ndarray], params: AssociationParams) -> list[list[Track]]:
     """The hands without the ghosts of :func:`ghost_hands` (``ghost_cost_ratio``); their detections are freed for
     the one-view hands (`used` is updated)."""
+    if params.ghost_cost_ratio <= 0 or not groups:
+        return groups
     ghosts, medians = ghost_hands(groups, views, cand, params.ghost_cost_ratio)
     if not ghosts:
         return groups
