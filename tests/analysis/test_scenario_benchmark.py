@@ -108,7 +108,7 @@ def test_the_command_on_one_tiny_session(tmp_path, capsys):
     """Render, run the workflow, score: the tables are written, and the whole session through the windowed
     metrics gives evaluation.json's values."""
     from hands3d.analysis.comparison import load_config
-    from hands3d.analysis.scenario_benchmark import REPO, load_session_data, main, scenario_module
+    from hands3d.analysis.scenario_benchmark import REPO, load_session_data, main
     from hands3d.evaluation.oracle import associate_oracle
     from hands3d.evaluation.windows import score_session, window_metrics
 
@@ -119,8 +119,8 @@ def test_the_command_on_one_tiny_session(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 0
     sessions = pd.read_csv(tmp_path / "benchmark_sessions.tsv", sep="\t")
     assert sessions["session"].tolist() == ["seed3"] and 0 < sessions["recall_vs_oracle"].iloc[0] <= 1.5
-    assert bool(sessions["scenario"].iloc[0]) == (scenario_module() is not None)
-    assert (tmp_path / "renders" / "seed3" / "scenario.json").exists() == (scenario_module() is not None)
+    assert bool(sessions["scenario"].iloc[0])
+    assert (tmp_path / "renders" / "seed3" / "scenario.json").exists()
     assert not (tmp_path / "results" / "seed3" / "overlay").exists()
     data = load_session_data(tmp_path, "seed3")
     threshold = load_config(REPO / "config" / "config.yaml")["evaluation"]["match_threshold"]
@@ -135,8 +135,9 @@ def test_the_command_on_one_tiny_session(tmp_path, capsys):
 
 
 def test_a_session_rendered_otherwise_is_not_kept(tmp_path):
-    from hands3d.analysis.scenario_benchmark import render_session, scenario_module
+    from hands3d.analysis.scenario_benchmark import render_session
     from hands3d.io.tables import empty_table, write_table
+    from hands3d.synthetic.scenario import sample_scenario
     from hands3d.synthetic.session import GENERATOR_VERSION
 
     generator = f"hands3d.synthetic v{GENERATOR_VERSION}"
@@ -149,7 +150,7 @@ def test_a_session_rendered_otherwise_is_not_kept(tmp_path):
         render_session(tmp_path, 6, 10)
     with pytest.raises(ValueError, match="without a scenario"):
         render_session(tmp_path, 5, 10)
-    today = scenario_module().sample_scenario(5, 10).to_json()
+    today = sample_scenario(5, 10).to_json()
     rendered(seed=5, n_frames=10, generator=generator, scenario=json.dumps(today))
     assert render_session(tmp_path, 5, 10) == 0.0  # kept
     rendered(seed=5, n_frames=10, generator=generator, scenario=json.dumps({**today, "events": []}))

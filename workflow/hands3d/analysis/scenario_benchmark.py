@@ -3,9 +3,9 @@
     python -m hands3d.analysis.scenario_benchmark --seeds 1000-1029 --frames 150 --workdir DIR [--cores 2]
                                                   [--config-file extra.yaml ...] [--after-frames 25]
 
-1. Renders each seed into DIR/renders/seed{seed}/ (videos, calibrations, ground truth; with the random scenario
-   generator hands3d.synthetic.scenario where it exists, its scenario.json beside them; else the demo scene with
-   that seed). A session already rendered with the same seed and frames is kept.
+1. Renders each seed's random scenario (hands3d.synthetic.scenario) into DIR/renders/seed{seed}/ (videos,
+   calibrations, ground truth, scenario.json). A session already rendered with the same seed, frames, renderer
+   version and scenario is kept.
 2. Writes DIR/sessions.tsv and runs the workflow on it: snakemake --directory DIR with this repository's
    Snakefile, asking for results/{session}/evaluation.json and results/summary.tsv only (no overlays, exports or
    plots), with --keep-going (a failed session is reported, the others scored).
@@ -100,53 +100,38 @@ def session_name(seed: int) -> str:
     return f"seed{seed}"
 
 
-def scenario_module():
-    """hands3d.synthetic.scenario (the random scenario generator), or None where it does not exist yet."""
-    try:
-        from hands3d.synthetic import scenario
-    except ImportError:
-        return None
-    return scenario
-
-
 # ------------------------------------------------------------------------------------------------ rendering
 
 
 def render_session(render_dir: str | Path, seed: int, n_frames: int, cameras: Sequence[str] = CAMERAS,
                    fps: float = FPS) -> float:
-    """Render one session into `render_dir` unless it is there already (same seed and frames); returns the
-    seconds it took (0 when kept). With the scenario generator, a random scenario of the seed; else the demo."""
+    """Render the seed's random scenario into `render_dir` unless it is there already (same seed, frames, renderer
+    version and scenario; anything else is refused); returns the seconds it took (0 when kept)."""
     from hands3d.io.tables import read_metadata
-    from hands3d.synthetic.session import synthesize_session
+    from hands3d.synthetic.scenario import sample_scenario
+    from hands3d.synthetic.session import GENERATOR_VERSION, synthesize_session
 
     render_dir = Path(render_dir)
     truth = render_dir / "ground_truth.parquet"
-    scenario = scenario_module()
+    scenario = sample_scenario(seed, n_frames)
     if truth.exists():
         meta = read_metadata(truth)
         if (int(meta.get("seed", -1)), int(meta.get("n_frames", -1))) != (seed, n_frames):
             raise ValueError(f"{truth}: rendered with seed {meta.get('seed')} and {meta.get('n_frames')} frames, "
                              f"not seed {seed} and {n_frames} frames; delete {render_dir} or use another --workdir")
-        from hands3d.synthetic.session import GENERATOR_VERSION
         generator = f"hands3d.synthetic v{GENERATOR_VERSION}"
         if meta.get("generator") != generator:
             raise ValueError(f"{truth}: rendered by {meta.get('generator') or 'an unversioned generator'}, not "
                              f"{generator} (it draws other images); delete {render_dir} or use another --workdir")
-        if ("scenario" in meta) != (scenario is not None):
-            raise ValueError(f"{truth}: rendered {'with' if 'scenario' in meta else 'without'} a scenario, but the "
-                             f"generator is {'' if scenario is not None else 'not '}available; delete {render_dir} "
-                             "or use another --workdir")
-        if scenario is not None and json.loads(meta["scenario"]) != json.loads(
-                json.dumps(scenario.sample_scenario(seed, n_frames).to_json())):
+        if "scenario" not in meta:
+            raise ValueError(f"{truth}: rendered without a scenario (the demo scene); delete {render_dir} or use "
+                             "another --workdir")
+        if json.loads(meta["scenario"]) != json.loads(json.dumps(scenario.to_json())):
             raise ValueError(f"{truth}: its scenario is not the one the generator draws today for seed {seed} (another "
                              f"version of hands3d.synthetic.scenario); delete {render_dir} or use another --workdir")
         return 0.0
     start = time.perf_counter()
-    if scenario is None:
-        synthesize_session(render_dir, n_frames=n_frames, seed=seed, cameras=cameras, fps=fps)
-    else:
-        synthesize_session(render_dir, n_frames=n_frames, seed=seed, cameras=cameras, fps=fps,
-                           scenario=scenario.sample_scenario(seed, n_frames))
+    synthesize_session(render_dir, n_frames=n_frames, seed=seed, cameras=cameras, fps=fps, scenario=scenario)
     return time.perf_counter() - start
 
 
