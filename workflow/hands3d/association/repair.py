@@ -181,13 +181,11 @@ def repair_labels(labels: list[np.ndarray], views: list[ViewDetections], cand: S
         lab = labels[v]
         relabelled[v] = int((lab[rows] != new).sum())
         # collisions: another detection of the same frame and view holding a label now given to a repaired one
-        taken = {(int(views[v].frame[r]), int(n)) for r, n in zip(rows, new)}
-        fixed = np.zeros(lab.size, dtype=bool)
-        fixed[rows] = True
-        others = np.flatnonzero(~fixed & (lab >= 0))
-        lose = [r for r in others if (int(views[v].frame[r]), int(lab[r])) in taken]
+        width = int(max(lab.max(), new.max())) + 2
+        key = views[v].frame.astype(np.int64) * width + lab + 1  # (frame, label) as one integer
+        lose = ~np.isin(np.arange(lab.size), rows) & (lab >= 0) & np.isin(key, key[rows] - lab[rows] + new)
         lab[rows] = new
-        lab[np.array(lose, dtype=np.int64)] = -1
+        lab[lose] = -1
     return Repair(runs, relabelled)
 
 
@@ -218,16 +216,22 @@ def tracks_from_labels(labels: list[np.ndarray], views: list[ViewDetections], ca
     return out
 
 
-def repair_groups(groups: list[list[Track]], views: list[ViewDetections], cand: StereoCandidates,
-                  used: list[np.ndarray], params: AssociationParams) -> list[list[Track]]:
-    """The hands (groups of tracklets) after the cross-view repair, each changed one as one rebuilt track; `used`
-    (per view (N_v,) bool, detections a track holds) is updated. Changed hands left without a stereo frame are
-    dropped and their detections freed."""
+def group_labels(groups: list[list[Track]], views: list[ViewDetections]) -> list[np.ndarray]:
+    """Per view (N_v,) the index of the hand (group of tracklets) holding each detection, -1 for none."""
     labels = [np.full(len(v), -1, dtype=np.int64) for v in views]
     for g, group in enumerate(groups):
         for tr in group:
             for _, c, row in tr.observations:
                 labels[c][row] = g
+    return labels
+
+
+def repair_groups(groups: list[list[Track]], views: list[ViewDetections], cand: StereoCandidates,
+                  used: list[np.ndarray], params: AssociationParams) -> list[list[Track]]:
+    """The hands (groups of tracklets) after the cross-view repair, each changed one as one rebuilt track; `used`
+    (per view (N_v,) bool, detections a track holds) is updated. Changed hands left without a stereo frame are
+    dropped and their detections freed."""
+    labels = group_labels(groups, views)
     before = [lab.copy() for lab in labels]
     repair = repair_labels(labels, views, cand, params)
     if not repair.runs:
@@ -265,11 +269,7 @@ def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: St
     A hand's pairs are the frames where it holds a detection of views 0 and 1 that form an admissible pair; its
     cost is their median reprojection error (px); the session's is the median over every hand's pairs.
     Returns (the ghost groups' indices, (G,) each group's median pair cost, NaN without pairs)."""
-    labels = [np.full(len(v), -1, dtype=np.int64) for v in views]
-    for g, group in enumerate(groups):
-        for tr in group:
-            for _, c, row in tr.observations:
-                labels[c][row] = g
+    labels = group_labels(groups, views)
     pairs = np.flatnonzero(_agreed(labels[0], labels[1], cand))
     owner = labels[0][cand.row_a[pairs]]
     cost = cand.cost[pairs]
@@ -297,4 +297,5 @@ def drop_ghost_hands(groups: list[list[Track]], views: list[ViewDetections], can
     log.info("association: %d hand(s) dropped as ghosts of two one-view hands (median pair error %s px; the "
              "session's hands %s px)", len(ghosts), ", ".join(f"{medians[g]:.1f}" for g in ghosts),
              ", ".join(f"{m:.1f}" for m in finite))
-    return [group for g, group in enumerate(groups) if g not in set(ghosts)]
+    dropped = set(ghosts)
+    return [group for g, group in enumerate(groups) if g not in dropped]
