@@ -172,6 +172,9 @@ association:
   side_label_weight: 0.5    # MediaPipe label weight, in frames of evidence (a tie-breaker)
   side_min_evidence: 3.0    # |side score| above which two tracklets are confidently of one side
   side_mismatch_mm: 40.0    # added to a hand-to-track distance whose side contradicts the track's
+  side_change_evidence: 5.0    # a track whose 3D hands vote this many frames for one side, then as many for the
+                               # other, has passed to another hand: it is cut there (0: never); twice as many for
+                               # a part between two changes
 
 # Undistortion, confidence-weighted DLT, refinement through the full lens model.
 triangulation:

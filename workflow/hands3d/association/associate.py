@@ -31,7 +31,9 @@ Method, per frame ``t``:
    in that view is within the one-view gate. Extra cameras (V > 2) join a stereo hand whose projection
    fits within ``landmark_gate_px``.
 4. Offline: a track survives ``max_gap_frames`` frames without detections; tracks with fewer than
-   ``min_track_frames`` triangulated frames are dropped; tracks that overlap in time without ever holding
+   ``min_track_frames`` triangulated frames are dropped; a track whose triangulated frames vote for one side and
+   then for the other (``side_change_evidence`` votes each, :mod:`hands3d.association.side_changes`) has
+   passed from one hand to another and is cut there; tracks that overlap in time without ever holding
    detections of the same camera in the same frame, and whose detections lie where the other's hand
    projects (within the one-view gate), are merged (``merge_overlapping``: one hand that got a second
    track while its first one had lost its depth); tracklets of one hand separated by a gap are stitched
@@ -75,6 +77,7 @@ from hands3d.association.one_view import one_view_hands, same_hands
 from hands3d.association.pairing import stereo_candidates
 from hands3d.association.params import AssociationParams
 from hands3d.association.repair import drop_ghost_hands, repair_groups
+from hands3d.association.side_changes import split_side_changes
 from hands3d.association.tracker import Tracker, extend_backward
 from hands3d.association.tracks import merge_overlapping, stitch_tracks
 from hands3d.association.views import ViewDetections, empty_tracks, load_views
@@ -111,6 +114,7 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
         if tr.index in dropped:
             for _, c, row in tr.observations:
                 tracker.used[c][row] = False
+    kept = split_side_changes(kept, params.side_change_evidence)
     if not kept:
         log.info("association: no track with >= %d triangulated frames", params.min_track_frames)
         if not params.one_view_tracks:

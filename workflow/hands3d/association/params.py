@@ -58,6 +58,7 @@ class AssociationParams(Settings, section="association"):
     side_label_weight: float = 0.5  # MediaPipe label weight, in frames of evidence (a tie-breaker)
     side_min_evidence: float = 3.0  # |side score| above which two tracklets are confidently of one side
     side_mismatch_mm: float = 40.0  # added to a hand-to-track distance whose side contradicts the track's
+    side_change_evidence: float = 5.0  # votes each side a track needs to be cut where it changes side (0: off)
 
     def __post_init__(self) -> None:
         bad = [f.name for f in fields(self)
