@@ -8,10 +8,11 @@ it (:attr:`hands3d.association.tracks.Track.stereo_votes`, each in [-1, 1], > 0 
 
 :func:`side_change_points` gives each of a track's triangulated frames, in time order, the side of the best
 piecewise-constant sequence (two-state Viterbi: the votes for the chosen side, minus twice `min_evidence` per
-change), then gives any part whose votes sum to less than `min_evidence` for its side to its neighbours. A
-part at either end of the track thus needs `min_evidence` votes of its own side, a part between two changes
-(the track left its hand and came back to it: two mistakes) twice as many. :func:`split_side_changes` cuts the tracks there; the parts then go to
-the offline passes like any tracklet (stitching joins each to the hand of its side, never to the other).
+change), then gives any part whose votes sum to less than `min_evidence` for its side to its neighbours. A part at
+either end of the track thus needs `min_evidence` votes of its own side, a part between two changes (the track left
+its hand and came back to it: two mistakes) twice as many. :func:`split_side_changes` cuts the tracks there; the
+parts then go to the offline passes like any tracklet (stitching joins each to the hand of its side, never to the
+other).
 """
 
 from __future__ import annotations
@@ -104,7 +105,8 @@ def split_side_changes(tracks: Sequence[Track], min_evidence: float) -> list[Tra
             out.append(track)
             continue
         frames = np.asarray(track.stereo_frames)[order]
-        bounds = [min(f for f, _, _ in track.observations)] + [int(frames[k]) for k in cuts] + [max(f for f, _, _ in track.observations) + 1]
+        seen = [f for f, _, _ in track.observations]
+        bounds = [min(seen)] + [int(frames[k]) for k in cuts] + [max(seen) + 1]
         parts = [_part(track, next_index + k, lo, hi, order) for k, (lo, hi) in enumerate(zip(bounds, bounds[1:]))]
         next_index += len(parts)
         log.info("track %d changes side %d time(s) (frames %s): cut into %d tracks", track.index, len(cuts),
