@@ -175,6 +175,10 @@ association:
   side_change_evidence: 5.0    # a track whose 3D hands vote this many frames for one side, then as many for the
                                # other, has passed to another hand: it is cut there (0: never); twice as many for
                                # a part between two changes
+  persons_together: true    # the persons of all hands at once, the one-view hands too: two persons, each with
+                            # at most two hands at a time (false: the stereo hands alone, then the one-view ones)
+  crowd_mm: 1000.0    # a frame where a person would hold three hands (or two of one side) costs like a hand-frame
+                      # this far from its person's centre, which is also the most a hand-frame costs for that
 
 # Undistortion, confidence-weighted DLT, refinement through the full lens model.
 triangulation:

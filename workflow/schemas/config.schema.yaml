@@ -167,6 +167,8 @@ properties:
       side_label_weight: {type: number, minimum: 0, default: 0.5}
       side_min_evidence: {type: number, minimum: 0, default: 3.0}
       side_mismatch_mm: {type: number, minimum: 0, default: 40.0}
+      persons_together: {type: boolean, default: true}
+      crowd_mm: {type: number, minimum: 0, default: 1000.0}
       side_change_evidence: {type: number, minimum: 0, default: 5.0}
     additionalProperties: false
   triangulation:

@@ -53,7 +53,11 @@ Method, per frame ``t``:
    its owner, so the "forearm anchor" (wrist moved ``forearm_mm`` back against the wrist->middle-MCP
    direction) of one person's hands clusters far from the other's. Tracks are split in two along the
    principal axis of all anchors (1D two-means, weighted by frames). Person 0 is the person whose hands
-   (median wrist over the session) are nearer to camera 1's centre. Two persons are assumed.
+   (median wrist over the session) are nearer to camera 1's centre. Two persons are assumed. With
+   ``persons_together``, once the one-view hands of step 7 are known, the persons of all hands, stereo and
+   one-view, are decided again at once (:func:`hands3d.association.identity.persons_together`): of all splits into
+   two persons, the one whose anchors spread least, with a price (``crowd_mm``) on every frame where a person
+   would hold three hands (or two confident ones of one side).
 
 hand_id is numbered 0..n-1 in order of first appearance (frame, then camera order, then detection).
 7. Hands seen by one camera only (``one_view_tracks``, :mod:`hands3d.association.one_view`): the detections
@@ -72,20 +76,51 @@ from typing import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from hands3d.association.identity import persons_of_hands, side_score
-from hands3d.association.one_view import one_view_hands, same_hands
+from hands3d.association.identity import forearm_anchors, persons_of_hands, persons_together, side_score
+from hands3d.association.one_view import OneViewHand, one_view_hands, one_view_side, same_hands
 from hands3d.association.pairing import stereo_candidates
 from hands3d.association.params import AssociationParams
 from hands3d.association.repair import drop_ghost_hands, repair_groups
 from hands3d.association.side_changes import split_side_changes
 from hands3d.association.tracker import Tracker, extend_backward
-from hands3d.association.tracks import merge_overlapping, stitch_tracks
+from hands3d.association.tracks import Track, merge_overlapping, stitch_tracks
 from hands3d.association.views import ViewDetections, empty_tracks, load_views
 from hands3d.geometry.camera import Camera
 
 log = logging.getLogger(__name__)
 
 __all__ = ["AssociationParams", "ViewDetections", "associate", "empty_tracks", "load_views"]
+
+
+def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views: list[ViewDetections],
+                      persons: list[int], sides: list[str], scores: list[float], cameras: Sequence[Camera],
+                      params: AssociationParams) -> list[int]:
+    """The stereo hands' persons decided again together with the one-view hands' (whose persons and sides are
+    updated in place): :func:`hands3d.association.identity.persons_together`."""
+    if len(groups) + len(hands) < 2:
+        return persons
+    anchors, wrists = forearm_anchors(groups, params)
+    anchors += [h.anchors[np.isfinite(h.anchors).all(axis=1)] for h in hands]
+    wrists += [h.wrists[np.isfinite(h.wrists).all(axis=1)] for h in hands]
+    frames = [np.unique([f for tr in g for f, _, _ in tr.observations]) for g in groups]
+    frames += [views[h.view].frame[h.rows] for h in hands]
+    n_frames = int(max(f.max() for f in frames if f.size)) + 1
+    presence = np.zeros((len(frames), n_frames), dtype=bool)
+    for k, f in enumerate(frames):
+        presence[k, f] = True
+    confident = np.array([np.sign(s) if abs(s) >= params.side_min_evidence else 0.0 for s in scores]
+                         + [0.0] * len(hands))
+    new = persons_together(anchors, presence, confident, wrists, cameras, persons + [h.person for h in hands],
+                           params.crowd_mm)
+    if new != persons + [h.person for h in hands]:
+        log.info("association: persons of the %d hands decided together: %s -> %s", len(new),
+                 persons + [h.person for h in hands], new)
+    for h, p in zip(hands, new[len(groups):]):
+        h.person = p
+    persons = new[:len(groups)]
+    for h in hands:
+        h.side = one_view_side(h, views[h.view], groups, persons, sides, scores, params)
+    return persons
 
 
 def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
@@ -146,6 +181,8 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
                 records.append((frame, c, int(views[c].detection[row]), g))
     if params.one_view_tracks:
         hands = one_view_hands(views, tracker.used, groups, persons, sides, scores, cameras, params)
+        if params.persons_together:
+            persons = _persons_together(groups, hands, views, persons, sides, scores, cameras, params)
         owners = same_hands(hands, views, groups, persons, sides)
         n_stereo = len(groups)
         for k, (hand, g) in enumerate(zip(hands, owners)):

@@ -58,15 +58,78 @@ def split_persons(anchors: list[np.ndarray], wrists: list[np.ndarray], cameras: 
             if cost < best:
                 best, split = cost, s
         person[order[split:]] = 1
-    # person 0: the one whose hands (median wrist) are nearer to camera 1's centre
+    return nearer_first(person, wrists, cameras)
+
+
+def nearer_first(person: np.ndarray, wrists: list[np.ndarray], cameras: Sequence[Camera]) -> list[int]:
+    """(H,) 0/1 per hand, numbered so that person 0 is the one whose hands (median wrist of all their (F, 3)
+    `wrists`) are nearer to camera 1's centre."""
+    person = np.asarray(person, dtype=int)
     centre = cameras[0].center
     dist = []
     for label in (0, 1):
-        members = [wrists[g] for g in range(n) if person[g] == label and len(wrists[g])]
+        members = [w for w, p in zip(wrists, person) if p == label and len(w)]
         dist.append(np.linalg.norm(np.median(np.concatenate(members), axis=0) - centre) if members else np.inf)
     if dist[1] < dist[0]:
         person = 1 - person
     return [int(x) for x in person]
+
+
+def _weighted_median(points: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """(H, 3) points, (S, H) weights -> (S, 3) per row of weights the weighted median of each coordinate."""
+    out = np.empty((weights.shape[0], points.shape[1]))
+    for axis in range(points.shape[1]):
+        order = np.argsort(points[:, axis], kind="stable")
+        cumulative = np.cumsum(weights[:, order], axis=1)  # (S, H)
+        half = np.argmax(cumulative >= 0.5 * cumulative[:, -1:], axis=1)
+        out[:, axis] = points[order[half], axis]
+    return out
+
+
+#: hands above which :func:`persons_together` keeps the persons it was given (2^(H-1) partitions are tried)
+MAX_JOINT_HANDS = 14
+
+
+def persons_together(anchors: list[np.ndarray], presence: np.ndarray, sides: np.ndarray, wrists: list[np.ndarray],
+                     cameras: Sequence[Camera], initial: Sequence[int], crowd_mm: float) -> list[int]:
+    """0/1 per hand, every hand at once, stereo and one-view: two persons, each with at most two hands at a time.
+
+    anchors: per hand its forearm anchors (F_h, 3) (finite rows); presence: (H, F) bool, the frames each hand is
+    seen in; sides: (H,) +1 / -1 for a hand confidently right / left, 0 when unknown; wrists: per hand (F_h, 3);
+    initial: the persons to keep when there are more than :data:`MAX_JOINT_HANDS` hands.
+    Of all splits of the hands into two persons, the one with the least cost: the anchors' spread (sum over hands
+    of frames x squared distance (mm^2) from the hand's median anchor to its person's centre, the weighted median
+    of its hands' anchors; at most `crowd_mm`^2, so that one hand placed far off by a poor depth does not decide)
+    plus `crowd_mm`^2 for every frame where a person would have three hands or more, or two confident hands of one
+    side.
+    Person 0 is the one nearer camera 1 (:func:`nearer_first`).
+    """
+    n = len(anchors)
+    if n < 2 or n > MAX_JOINT_HANDS:
+        return [int(p) for p in initial]
+    weight = np.array([len(a) for a in anchors], dtype=np.float64)
+    centre = np.array([np.median(a, axis=0) if len(a) else np.full(3, np.nan) for a in anchors])  # (H, 3)
+    known = np.isfinite(centre).all(axis=1)
+    weight = np.where(known, weight, 0.0)
+    centre = np.where(known[:, None], centre, 0.0)
+    # every split with hand 0 in person 0: (S, H) membership of person 1
+    codes = np.arange(2 ** (n - 1))
+    member = ((codes[:, None] >> np.arange(n - 1)[None]) & 1).astype(bool)
+    member = np.concatenate([np.zeros((codes.size, 1), bool), member], axis=1)  # (S, H)
+    cost = np.zeros(codes.size)
+    patterns, frames = np.unique(np.asarray(presence, bool).T, axis=0, return_counts=True)  # (P, H), (P,)
+    present = patterns.T.astype(np.float64)  # (H, P): which hands each pattern of frames holds
+    right, left = (sides > 0).astype(np.float64), (sides < 0).astype(np.float64)
+    for mine in (member, ~member):
+        w = mine * weight[None]  # (S, H)
+        middle = _weighted_median(centre, w)  # (S, 3)
+        far = np.minimum(np.sum((centre[None] - middle[:, None]) ** 2, axis=-1), crowd_mm ** 2)  # (S, H)
+        cost += np.sum(w * far, axis=1)
+        crowd = (mine @ present) >= 3  # (S, F)
+        crowd |= ((mine * right) @ present >= 2) | ((mine * left) @ present >= 2)
+        cost += crowd_mm ** 2 * (crowd @ frames)
+    best = member[int(np.argmin(cost))].astype(int)
+    return nearer_first(best, wrists, cameras)
 
 
 def side_score(tracks: Sequence[Track], views: list[ViewDetections], params: AssociationParams) -> float:

@@ -167,14 +167,14 @@ def one_view_hands(views: list[ViewDetections], used: list[np.ndarray], groups: 
         for h, p in zip(hands, split_persons(finite, wrists, cameras)):
             h.person = p
     for h in hands:
-        h.side = _side(h, views[h.view], groups, persons, sides, side_scores, params)
+        h.side = one_view_side(h, views[h.view], groups, persons, sides, side_scores, params)
     log.info("association: %d hands seen by one camera only (%s)", len(hands),
              ", ".join(f"{cameras[h.view].name} {h.rows.size} frames, person {h.person} {h.side}" for h in hands))
     return hands
 
 
-def _side(hand: OneViewHand, view: ViewDetections, groups: list[list[Track]], persons: list[int], sides: list[str],
-          side_scores: list[float], params: AssociationParams) -> str:
+def one_view_side(hand: OneViewHand, view: ViewDetections, groups: list[list[Track]], persons: list[int],
+                  sides: list[str], side_scores: list[float], params: AssociationParams) -> str:
     """The other side of the person's confident stereo hand over most of its frames, else MediaPipe's labels."""
     frames = view.frame[hand.rows]
     covered = {"Left": np.zeros(frames.size, bool), "Right": np.zeros(frames.size, bool)}

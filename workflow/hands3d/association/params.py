@@ -58,6 +58,9 @@ class AssociationParams(Settings, section="association"):
     side_label_weight: float = 0.5  # MediaPipe label weight, in frames of evidence (a tie-breaker)
     side_min_evidence: float = 3.0  # |side score| above which two tracklets are confidently of one side
     side_mismatch_mm: float = 40.0  # added to a hand-to-track distance whose side contradicts the track's
+    persons_together: bool = True  # persons of all hands at once, one-view ones too, two hands per person at a time
+    crowd_mm: float = 1000.0  # a frame where a person would hold three hands costs like an anchor this far off
+    # (and no hand costs more for being far from its person: one misplaced hand does not decide)
     side_change_evidence: float = 5.0  # votes each side a track needs to be cut where it changes side (0: off)
 
     def __post_init__(self) -> None:

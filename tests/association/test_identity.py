@@ -1,0 +1,60 @@
+"""Persons of all hands at once (hands3d.association.identity.persons_together): two persons, each with at most two
+hands at a time, the one-view hands included."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hands3d.association.associate import AssociationParams, associate
+from hands3d.association.identity import persons_together
+
+from fixtures import CAMERAS, render_detections, scene
+
+CROWD_MM = AssociationParams().crowd_mm
+
+
+def _cloud(centre, n: int, seed: int, spread: float = 30.0) -> np.ndarray:
+    return np.asarray(centre, dtype=np.float64) + np.random.default_rng(seed).normal(0.0, spread, (n, 3))
+
+
+def test_a_person_never_holds_three_hands_at_once():
+    # three hands whose anchors sit together and one far off: by the anchors alone, 3 + 1
+    anchors = [_cloud([-500, 0, 1300], 50, 0), _cloud([-480, 0, 1250], 50, 1), _cloud([-300, 0, 1300], 50, 2),
+               _cloud([600, 0, 1300], 50, 3)]
+    wrists = [a + [250.0, 0, 0] for a in anchors]
+    sides = np.zeros(4)
+    apart = np.zeros((4, 100), dtype=bool)
+    apart[:2, :50] = True  # hands 0 and 1 never seen together with hand 2 ...
+    apart[2, 50:] = True
+    apart[3] = True  # ... hand 3 all the time
+    assert persons_together(anchors, apart, sides, wrists, CAMERAS, [0, 0, 0, 1], CROWD_MM) == [0, 0, 0, 1]
+    together = apart.copy()
+    together[2] = True  # hand 2 seen all the time with hands 0 and 1: it is the other person's
+    persons = persons_together(anchors, together, sides, wrists, CAMERAS, [0, 0, 0, 1], CROWD_MM)
+    assert persons[0] == persons[1] != persons[2] == persons[3]
+    # two confident right hands of one person at the same time are two persons' too
+    right = np.array([1.0, 1.0, 0.0, 0.0])
+    persons = persons_together(anchors, apart, right, wrists, CAMERAS, [0, 0, 0, 1], CROWD_MM)
+    assert persons[0] != persons[1]
+
+
+@pytest.mark.parametrize("seed", [8, 9, 10])
+def test_one_person_in_stereo_and_the_other_seen_by_one_camera(seed):
+    """Camera 2 never sees person 1's hands: the stereo hands are person 0's two, not two persons."""
+    n = 60
+    hands = scene(n, seed=seed)
+    drop = {("1/Right", 1): np.ones(n, bool), ("1/Left", 1): np.ones(n, bool)}
+    landmarks, truth = render_detections(hands, seed=seed, drop=drop, world=True)
+
+    def persons(params):
+        m = associate(landmarks, CAMERAS, params).merge(truth, on=["frame", "camera", "detection"])
+        assert (m.groupby("hand_id")["key"].nunique() == 1).all()  # every hand_id is one true hand
+        return m.groupby("key")["person"].agg(lambda p: p.mode().iloc[0])
+
+    alone = persons(replace(AssociationParams(), persons_together=False))
+    assert alone["0/Left"] != alone["0/Right"]  # the failure: the stereo hands split into two persons
+    p = persons(AssociationParams())
+    assert p["0/Left"] == p["0/Right"] != p["1/Left"] == p["1/Right"]
