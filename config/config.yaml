@@ -165,6 +165,10 @@ association:
                            # (at 2.0 it removes ghosts but also true hands: README, "Scenario benchmark")
   one_view_tracks: true    # detections no stereo track took, linked per camera: hands seen by one camera only,
                            # with a person and a side (their 3D needs mono.from_size)
+  one_view_release_frames: 15    # a stereo hand's one-view detections further than this from all its triangulated
+                                 # frames are taken off it and go to the one-view hands (a track followed by one
+                                 # camera alone may pass onto another hand); same_hands joins them back when their
+                                 # person and side are the hand's; 0: never
   one_view_min_frames: 25    # detections such a hand needs
   # person and side
   forearm_mm: 250.0    # wrist-to-anchor distance for the person of a hand

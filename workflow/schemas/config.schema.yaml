@@ -161,6 +161,7 @@ properties:
       repair_min_frames: {type: integer, minimum: 1, default: 3}
       ghost_cost_ratio: {type: number, minimum: 0, default: 0.0}
       one_view_tracks: {type: boolean, default: true}
+      one_view_release_frames: {type: integer, minimum: 0, default: 15}
       one_view_min_frames: {type: integer, minimum: 1, default: 25}
       forearm_mm: {type: number, minimum: 0, default: 250.0}
       side_evidence_scale: {type: number, exclusiveMinimum: 0, default: 0.15}

@@ -46,6 +46,10 @@ Method, per frame ``t``:
    Ghosts (``ghost_cost_ratio``, off by default): a hand whose stereo pairs reproject that many times worse
    (median) than the session's pairs is taken for two hands each seen by one camera; it is dropped and its
    detections left to step 7.
+   One-view detections more than ``one_view_release_frames`` frames from every triangulated frame of their hand
+   (:func:`hands3d.association.tracks.release_unverified`) are taken off it and left to step 7: only the image
+   motion tied them to the hand, and a track followed by one camera alone may pass onto another hand; step 7
+   joins them back when their person and side are the hand's.
 5. Side per track (:mod:`hands3d.geometry.handedness`): each triangulated frame votes with its 3D chirality
    (``side_evidence_scale`` gives a full vote), except when the two views' MediaPipe labels disagree (one
    of them is then often a mirror-image fit); MediaPipe's labels only break ties (``side_label_weight``).
@@ -83,7 +87,7 @@ from hands3d.association.params import AssociationParams
 from hands3d.association.repair import drop_ghost_hands, repair_groups
 from hands3d.association.side_changes import split_side_changes
 from hands3d.association.tracker import Tracker, extend_backward
-from hands3d.association.tracks import Track, merge_overlapping, stitch_tracks
+from hands3d.association.tracks import Track, merge_overlapping, release_unverified, stitch_tracks
 from hands3d.association.views import ViewDetections, empty_tracks, load_views
 from hands3d.geometry.camera import Camera
 
@@ -170,6 +174,10 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
     if params.repair_splits:
         groups = repair_groups(groups, views, candidates, tracker.used, params)
     groups = drop_ghost_hands(groups, views, candidates, tracker.used, params)
+    released = release_unverified(groups, tracker.used, params.one_view_release_frames)
+    if released:
+        log.info("association: %d one-view detections more than %d frames from their hand's triangulated frames "
+                 "released", released, params.one_view_release_frames)
     persons = persons_of_hands(groups, cameras, params)
     scores = [side_score(g, views, params) for g in groups]
     sides = ["Right" if s >= 0 else "Left" for s in scores]

@@ -51,6 +51,8 @@ class AssociationParams(Settings, section="association"):
     ghost_cost_ratio: float = 0.0  # > 0: a hand whose pairs' median error exceeds this times the session's is a
     # ghost and dropped (off by default: at 2 it also drops true hands, README "Scenario benchmark")
     one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own
+    one_view_release_frames: int = 15  # a stereo hand's one-view detections further than this many frames from its
+    # triangulated frames are released to the one-view hands (0: never)
     one_view_min_frames: int = 25  # detections such a one-view hand needs
     # person and side
     forearm_mm: float = 250.0  # wrist-to-anchor distance for the person of a hand

@@ -304,3 +304,36 @@ def _absorb(a: Track, b: Track) -> None:
     a.side_votes += b.side_votes
     a.first_frame = min(a.first_frame, b.first_frame)
     a.last_frame = max(a.last_frame, b.last_frame)
+
+
+def release_unverified(groups: Sequence[Sequence[Track]], used: Sequence[np.ndarray], max_frames: int) -> int:
+    """Take off each hand (group of tracks) the one-view detections more than `max_frames` frames from every one of
+    its triangulated frames: nothing but the image motion ties them to the hand (a track followed by one camera
+    alone may pass onto another hand there). They are marked free in `used` (per view, (N,) bool) for the
+    one-view hands. Returns how many were released; max_frames 0 is off.
+    """
+    if max_frames <= 0:
+        return 0
+    released = 0
+    for group in groups:
+        stereo = np.unique(np.concatenate([np.asarray(tr.stereo_frames, dtype=np.int64) for tr in group]))
+        if stereo.size == 0:
+            continue
+        for tr in group:
+            if not tr.observations:
+                continue
+            frames = np.array([f for f, _, _ in tr.observations])
+            after = np.minimum(np.searchsorted(stereo, frames), stereo.size - 1)  # the next stereo frame (or last)
+            before = np.maximum(after - 1, 0)
+            nearest = np.minimum(np.abs(frames - stereo[before]), np.abs(frames - stereo[after]))
+            far = nearest > max_frames
+            if not far.any():
+                continue
+            for (f, c, row), drop in zip(tr.observations, far):
+                if drop:
+                    used[c][row] = False
+            tr.observations = [o for o, drop in zip(tr.observations, far) if not drop]
+            kept = frames[~far]
+            tr.first_frame, tr.last_frame = int(kept.min()), int(kept.max())
+            released += int(far.sum())
+    return released
