@@ -153,6 +153,9 @@ association:
   stitch_max_gap_frames: 100    # longest gap bridged between two tracklets of one hand
   stitch_gate_mm: 150.0    # centroid distance allowed across a gap ...
   stitch_speed_mm: 10.0    # ... plus this per gap frame
+  stitch_stereo_gaps: true    # the gap counted between the tracklets' triangulated frames: a one-view tail of one
+                              # may reach into the next one's first frames (the overlapping detections go to the
+                              # tracklet with the nearer triangulated frame); false: between all their detections
   merge_overlapping: true    # merge tracks that overlap in time but agree in 2D (one hand, two tracks)
   merge_min_agreement: 0.6    # fraction of each one's detections that must lie on the other's hand
   extend_backward: true    # attach one-view detections before a track's first triangulated frame

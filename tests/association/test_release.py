@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from hands3d.association.associate import AssociationParams, associate
-from hands3d.association.tracks import Track, release_unverified
+from hands3d.association.tracks import Track, release_unverified, resolve_overlaps, stitch_tracks
 
 from fixtures import CAMERAS, hand_pose, render_detections, scene, smooth
 
@@ -68,3 +68,27 @@ def test_a_one_view_hand_that_a_lost_track_took_gets_its_own_track_person_and_si
     partner = m.loc[m["key"] == "1/Right", "person"]
     assert set(own["person"]) == set(partner)  # ... and its person
     assert (m.loc[m["key"] == "0/Right", "hand_id"] == right_id).all()  # the right hand keeps its own track
+
+
+def _line_track(index: int, stereo: range, mono: range, start_row: int) -> Track:
+    """A hand moving 1 mm per frame along x: stereo frames seen by both views, then one-view frames in view 0
+    (detection rows start_row + frame)."""
+    joints = [np.full((21, 3), [float(f), 0.0, 1000.0]) for f in stereo]
+    observations = [(f, c, start_row + f) for f in stereo for c in (0, 1)] + [(f, 0, start_row + f) for f in mono]
+    frames = list(stereo) + list(mono)
+    return Track(index=index, joints=joints[-1], velocity=np.zeros(3), first_frame=min(frames), last_frame=max(frames),
+                 observations=observations, stereo_frames=list(stereo), stereo_joints=joints,
+                 stereo_votes=[1.0] * len(stereo))
+
+
+def test_a_one_view_tail_reaching_into_the_next_tracklet_does_not_stop_the_stitch():
+    first = _line_track(0, range(0, 20), range(20, 32), start_row=0)  # one view only for 12 frames after frame 19
+    second = _line_track(1, range(28, 60), range(0), start_row=100)  # the hand seen in stereo again from frame 28
+    kw = dict(max_gap_frames=100, gate_mm=150.0, speed_mm=10.0, min_side_evidence=3.0)
+    assert stitch_tracks([first, second], [20.0, 32.0], **kw) == [[0], [1]]  # the tail overlaps: two hands
+    assert stitch_tracks([first, second], [20.0, 32.0], stereo_overlap=True, **kw) == [[0, 1]]
+    used = [np.ones(200, bool), np.ones(200, bool)]
+    assert resolve_overlaps([first, second], used) == 4  # frames 28..31 of view 0: two detections of one hand
+    assert {f for f, c, _ in first.observations if c == 0} == set(range(0, 28))  # the tail's detections there ...
+    assert not used[0][28:32].any() and used[0][128:132].all()  # ... go, the stereo tracklet's stay
+    assert (first.first_frame, first.last_frame) == (0, 27)

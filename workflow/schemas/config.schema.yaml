@@ -152,6 +152,7 @@ properties:
       stitch_max_gap_frames: {type: integer, minimum: 0, default: 100}
       stitch_gate_mm: {type: number, minimum: 0, default: 150.0}
       stitch_speed_mm: {type: number, minimum: 0, default: 10.0}
+      stitch_stereo_gaps: {type: boolean, default: true}
       merge_overlapping: {type: boolean, default: true}
       merge_min_agreement: {type: number, minimum: 0, maximum: 1, default: 0.6}
       extend_backward: {type: boolean, default: true}

@@ -37,7 +37,9 @@ Method, per frame ``t``:
    detections of the same camera in the same frame, and whose detections lie where the other's hand
    projects (within the one-view gate), are merged (``merge_overlapping``: one hand that got a second
    track while its first one had lost its depth); tracklets of one hand separated by a gap are stitched
-   (Hungarian on ends x starts, ``stitch_*``); tracks are extended backwards in time with one-view
+   (Hungarian on ends x starts, ``stitch_*``; with ``stitch_stereo_gaps`` the gap is counted between
+   triangulated frames, and where a one-view tail of one tracklet overlaps the next one, each frame's detection
+   stays with the tracklet whose triangulated frame is nearer); tracks are extended backwards in time with one-view
    detections before their first triangulated frame (``extend_backward``).
    Cross-view repair (``repair_splits``, :mod:`hands3d.association.repair`): once the session is tracked, a
    run of clear stereo pairs (each detection's unique best pair) whose two views sit on two different tracks,
@@ -87,7 +89,7 @@ from hands3d.association.params import AssociationParams
 from hands3d.association.repair import drop_ghost_hands, repair_groups
 from hands3d.association.side_changes import split_side_changes
 from hands3d.association.tracker import Tracker, extend_backward
-from hands3d.association.tracks import Track, merge_overlapping, release_unverified, stitch_tracks
+from hands3d.association.tracks import Track, merge_overlapping, release_unverified, resolve_overlaps, stitch_tracks
 from hands3d.association.views import ViewDetections, empty_tracks, load_views
 from hands3d.geometry.camera import Camera
 
@@ -167,8 +169,13 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
     side_scores = [side_score([tr], views, params) for tr in kept]
     groups_idx = stitch_tracks(kept, side_scores, max_gap_frames=params.stitch_max_gap_frames,
                                gate_mm=params.stitch_gate_mm, speed_mm=params.stitch_speed_mm,
-                               min_side_evidence=params.side_min_evidence)
+                               min_side_evidence=params.side_min_evidence, stereo_overlap=params.stitch_stereo_gaps)
     groups = [[kept[k] for k in g] for g in groups_idx]
+    if params.stitch_stereo_gaps:
+        settled = sum(resolve_overlaps(g, tracker.used) for g in groups)
+        if settled:
+            log.info("association: %d one-view detections of stitched tracklets overlapping another's released",
+                     settled)
     if params.extend_backward:
         extend_backward([g[0] for g in groups], views, tracker.used, params)
     if params.repair_splits:

@@ -41,6 +41,7 @@ class AssociationParams(Settings, section="association"):
     stitch_max_gap_frames: int = 100  # longest gap bridged between two tracklets of one hand
     stitch_gate_mm: float = 150.0  # centroid distance allowed across a gap ...
     stitch_speed_mm: float = 10.0  # ... plus this per gap frame
+    stitch_stereo_gaps: bool = True  # gaps between tracklets counted between their triangulated frames only
     merge_overlapping: bool = True  # merge tracks that overlap in time but agree in 2D (one hand, two tracks)
     merge_min_agreement: float = 0.6  # fraction of each one's detections that must lie on the other's hand
     extend_backward: bool = True  # attach one-view detections before a track's first triangulated frame

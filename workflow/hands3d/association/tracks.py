@@ -164,12 +164,14 @@ class Track:
 
 
 def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_frames: int, gate_mm: float,
-                  speed_mm: float, min_side_evidence: float) -> list[list[int]]:
+                  speed_mm: float, min_side_evidence: float, stereo_overlap: bool = False) -> list[list[int]]:
     """Join tracklets of the same hand separated by a gap, globally (Hungarian on ends x starts).
 
     tracks: confirmed tracks; sides: (T,) side score per track (> 0 Right). A tracklet's end may join a
     later tracklet's start when the gap is at most `max_gap_frames` frames, the centroid moved at most
-    ``gate_mm + speed_mm * gap`` and the two are not confidently of opposite sides.
+    ``gate_mm + speed_mm * gap`` and the two are not confidently of opposite sides. With `stereo_overlap`, the gap
+    is counted between triangulated frames only (one-view detections of the two may overlap in time: settle them
+    with :func:`resolve_overlaps`).
     Returns groups of indices into `tracks`, each group one hand, in time order.
     """
     n = len(tracks)
@@ -180,6 +182,11 @@ def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_fr
     end_c = np.array([_centroid(t.stereo_joints[-1]) for t in tracks])
     start_c = np.array([_centroid(t.stereo_joints[0]) for t in tracks])
     side = np.asarray(sides, dtype=np.float64)
+    if stereo_overlap:
+        # only the triangulated frames must not overlap: a one-view tail of a (perhaps of another hand) may
+        # reach into b's first frames; resolve_overlaps settles those detections
+        ends = np.array([max(t.stereo_frames) for t in tracks])
+        starts = np.array([min(t.stereo_frames) for t in tracks])
     gap = starts[None, :] - ends[:, None]  # (end of a, start of b): the tracklets must not overlap
     # the centroids are those of the last / first triangulated frames: the motion allowance counts from them
     stereo_gap = np.array([t.stereo_frames[0] for t in tracks])[None, :] - np.array(
@@ -337,3 +344,32 @@ def release_unverified(groups: Sequence[Sequence[Track]], used: Sequence[np.ndar
             tr.first_frame, tr.last_frame = int(kept.min()), int(kept.max())
             released += int(far.sum())
     return released
+
+
+def resolve_overlaps(group: Sequence[Track], used: Sequence[np.ndarray]) -> int:
+    """Where tracklets of one hand hold detections of the same camera in the same frame, keep the one of the
+    tracklet with a triangulated frame nearest to that frame; the others are taken off (marked free in `used`).
+    Returns how many were taken off."""
+    if len(group) < 2:
+        return 0
+    holders: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    for k, tr in enumerate(group):
+        for f, c, row in tr.observations:
+            holders.setdefault((f, c), []).append((k, row))
+    drop: set[tuple[int, int, int]] = set()
+    for (f, c), held in holders.items():
+        if len({row for _, row in held}) < 2:
+            continue
+        distance = [int(np.min(np.abs(np.asarray(group[k].stereo_frames) - f))) for k, _ in held]
+        best = int(np.argmin(distance))
+        for j, (k, row) in enumerate(held):
+            if row != held[best][1]:
+                drop.add((k, f, c))
+                used[c][row] = False
+    for k, tr in enumerate(group):
+        mine = [o for o in tr.observations if (k, o[0], o[1]) not in drop]
+        if len(mine) != len(tr.observations):
+            tr.observations = mine
+            frames = [f for f, _, _ in mine]
+            tr.first_frame, tr.last_frame = min(frames), max(frames)
+    return len(drop)
