@@ -186,6 +186,8 @@ association:
                             # at most two hands at a time (false: the stereo hands alone, then the one-view ones)
   crowd_mm: 1000.0    # a frame where a person would hold three hands (or two of one side) costs like a hand-frame
                       # this far from its person's centre, which is also the most a hand-frame costs for that
+  max_person_span_mm: 600.0    # two stereo hands whose forearm anchors are further apart are two persons' (one
+                               # person's were at most 565 mm apart on 24 development sessions); null: no limit
 
 # Undistortion, confidence-weighted DLT, refinement through the full lens model.
 triangulation:

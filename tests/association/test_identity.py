@@ -58,3 +58,19 @@ def test_one_person_in_stereo_and_the_other_seen_by_one_camera(seed):
     assert alone["0/Left"] != alone["0/Right"]  # the failure: the stereo hands split into two persons
     p = persons(AssociationParams())
     assert p["0/Left"] == p["0/Right"] != p["1/Left"] == p["1/Right"]
+
+
+def test_two_stereo_hands_far_apart_are_two_persons_whatever_the_one_view_hands_say():
+    # two stereo hands 900 mm apart (two persons across the table) and two one-view hands placed, by a poor size
+    # depth, between and beyond them: by the spread alone the two stereo hands would share a person
+    anchors = [_cloud([-450, 0, 1300], 80, 0), _cloud([450, 0, 1300], 80, 1), _cloud([2500, 0, 1300], 40, 2),
+               _cloud([2600, 0, 1300], 40, 3)]
+    wrists = [a + [200.0, 0, 0] for a in anchors]
+    presence = np.zeros((4, 100), dtype=bool)
+    presence[:, :40] = True
+    stereo = np.array([True, True, False, False])
+    free = persons_together(anchors, presence, np.zeros(4), wrists, CAMERAS, [0, 1, 1, 1], CROWD_MM)
+    assert free[0] == free[1]  # what the spread alone decides
+    persons = persons_together(anchors, presence, np.zeros(4), wrists, CAMERAS, [0, 1, 1, 1], CROWD_MM, stereo,
+                               AssociationParams().max_person_span_mm)
+    assert persons[0] != persons[1]

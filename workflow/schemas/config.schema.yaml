@@ -171,6 +171,7 @@ properties:
       side_mismatch_mm: {type: number, minimum: 0, default: 40.0}
       persons_together: {type: boolean, default: true}
       crowd_mm: {type: number, minimum: 0, default: 1000.0}
+      max_person_span_mm: {type: [number, "null"], exclusiveMinimum: 0, default: 600.0}
       side_change_evidence: {type: number, minimum: 0, default: 5.0}
     additionalProperties: false
   triangulation:

@@ -117,7 +117,8 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     confident = np.array([np.sign(s) if abs(s) >= params.side_min_evidence else 0.0 for s in scores]
                          + [0.0] * len(hands))
     new = persons_together(anchors, presence, confident, wrists, cameras, persons + [h.person for h in hands],
-                           params.crowd_mm)
+                           params.crowd_mm, np.r_[np.ones(len(groups), bool), np.zeros(len(hands), bool)],
+                           params.max_person_span_mm)
     if new != persons + [h.person for h in hands]:
         log.info("association: persons of the %d hands decided together: %s -> %s", len(new),
                  persons + [h.person for h in hands], new)

@@ -91,7 +91,8 @@ MAX_JOINT_HANDS = 14
 
 
 def persons_together(anchors: list[np.ndarray], presence: np.ndarray, sides: np.ndarray, wrists: list[np.ndarray],
-                     cameras: Sequence[Camera], initial: Sequence[int], crowd_mm: float) -> list[int]:
+                     cameras: Sequence[Camera], initial: Sequence[int], crowd_mm: float,
+                     stereo: np.ndarray | None = None, max_span_mm: float | None = None) -> list[int]:
     """0/1 per hand, every hand at once, stereo and one-view: two persons, each with at most two hands at a time.
 
     anchors: per hand its forearm anchors (F_h, 3) (finite rows); presence: (H, F) bool, the frames each hand is
@@ -102,6 +103,9 @@ def persons_together(anchors: list[np.ndarray], presence: np.ndarray, sides: np.
     of its hands' anchors; at most `crowd_mm`^2, so that one hand placed far off by a poor depth does not decide)
     plus `crowd_mm`^2 for every frame where a person would have three hands or more, or two confident hands of one
     side.
+    stereo: (H,) bool, the hands placed by triangulation (their anchors are trusted); two of them whose median
+    anchors lie more than `max_span_mm` apart are never one person (a person's forearm anchors, near the elbows,
+    are closer), unless every split breaks that.
     Person 0 is the one nearer camera 1 (:func:`nearer_first`).
     """
     n = len(anchors)
@@ -128,6 +132,14 @@ def persons_together(anchors: list[np.ndarray], presence: np.ndarray, sides: np.
         crowd = (mine @ present) >= 3  # (S, F)
         crowd |= ((mine * right) @ present >= 2) | ((mine * left) @ present >= 2)
         cost += crowd_mm ** 2 * (crowd @ frames)
+    if max_span_mm is not None and stereo is not None:
+        trusted = np.flatnonzero(np.asarray(stereo, bool) & known)
+        i, j = np.triu_indices(trusted.size, 1)
+        far = np.linalg.norm(centre[trusted[i]] - centre[trusted[j]], axis=-1) > max_span_mm
+        a, b = trusted[i[far]], trusted[j[far]]
+        together = np.any(member[:, a] == member[:, b], axis=1)  # (S,) a split that puts such two in one person
+        if not together.all():
+            cost = np.where(together, np.inf, cost)
     best = member[int(np.argmin(cost))].astype(int)
     return nearer_first(best, wrists, cameras)
 

@@ -64,11 +64,13 @@ class AssociationParams(Settings, section="association"):
     persons_together: bool = True  # persons of all hands at once, one-view ones too, two hands per person at a time
     crowd_mm: float = 1000.0  # a frame where a person would hold three hands costs like an anchor this far off
     # (and no hand costs more for being far from its person: one misplaced hand does not decide)
+    max_person_span_mm: float | None = 600.0  # two stereo hands whose forearm anchors are further apart are two
+    # persons' (one person's: at most 565 mm on development seeds); None: no such limit
     side_change_evidence: float = 5.0  # votes each side a track needs to be cut where it changes side (0: off)
 
     def __post_init__(self) -> None:
         bad = [f.name for f in fields(self)
-               if not isinstance(getattr(self, f.name), bool) and getattr(self, f.name) < 0]
+               if not isinstance(getattr(self, f.name), (bool, type(None))) and getattr(self, f.name) < 0]
         if bad:
             raise ValueError(f"association: settings must not be negative: {bad}")
         if not 1 <= self.min_landmarks <= N_LANDMARKS:
