@@ -10,7 +10,7 @@ import pandas as pd
 
 from hands3d.association.associate import AssociationParams, associate
 from hands3d.association.pairing import stereo_candidates
-from hands3d.association.repair import clear_pairs, repair_groups, repair_labels
+from hands3d.association.repair import clear_pairs, repair_groups, repair_labels, world_agreement
 from hands3d.association.tracks import Track
 from hands3d.association.views import load_views
 
@@ -157,3 +157,60 @@ def test_two_one_view_hands_paired_into_a_ghost_are_dropped():
     formed = ids(PARAMS)  # the check is off by default
     assert formed["0/Right"] & formed["1/Left"]  # without the check the ghost is a hand
     assert formed["0/Left"] == kept["0/Left"] and formed["1/Right"] == kept["1/Right"]
+
+
+def _ghost_with_world(n: int = 60):
+    """Two true hands seen by both cameras, and A (camera 1 only) with B (camera 2 only) whose views triangulate
+    into one plausible hand (ghost_scene, for the whole session); MediaPipe's world landmarks are exact, B's
+    those of its own pose: pointing back towards its owner, unlike the hand the pair triangulates to."""
+    from fixtures import mediapipe_world
+
+    ghost, _ = ghost_scene(n)
+    hands = scene(n, seed=4)
+    hands = {"0/Left": hands["0/Left"], "1/Right": hands["1/Right"], **ghost}
+    always = np.ones(n, dtype=bool)
+    landmarks, truth = render_detections(hands, seed=4, noise_px=2.0, world=True,
+                                         drop={("0/Right", 1): always, ("1/Left", 0): always})
+    table = landmarks[CAMERAS[1].name]
+    for _, row in truth[(truth["key"] == "1/Left") & (truth["camera"] == CAMERAS[1].name)].iterrows():
+        joints = ghost["1/Left"][row["frame"]]
+        centre = joints.mean(axis=0)
+        own_pose = hand_pose("Left", joints[0], np.array([-1.0, 0.0, -0.2]), 0.4)  # pointing the other way
+        own_pose += centre - own_pose.mean(axis=0)
+        at = (table["frame"] == row["frame"]) & (table["detection"] == row["detection"])
+        table.loc[at, ["wx", "wy", "wz"]] = mediapipe_world(own_pose, CAMERAS[1])
+    return hands, landmarks, truth
+
+
+def test_a_ghost_whose_views_disagree_in_world_landmarks_is_dropped():
+    hands, landmarks, truth = _ghost_with_world()
+    views = load_views(landmarks, CAMERAS, 0.0)
+    cand = stereo_candidates(views[0], views[1], PARAMS)
+    agreement = world_agreement(views, cand)
+    _, _, labels = _truth_labels_of(views, truth, list(hands))
+    same = labels[0][cand.row_a] == labels[1][cand.row_b]
+    admissible = np.isfinite(cand.cost)
+    assert np.all(agreement[same & admissible] > 0.95)  # exact world landmarks of one hand agree
+    keys = list(hands)
+    ghost_pair = (labels[0][cand.row_a] == keys.index("0/Right")) & (labels[1][cand.row_b] == keys.index("1/Left"))
+    assert ghost_pair[admissible].sum() >= 50 and np.all(agreement[ghost_pair & admissible] < 0.35)  # A-B do not
+
+    def ids(params):
+        merged = truth.merge(associate(landmarks, CAMERAS, params), on=["frame", "camera", "detection"])
+        return {k: set(merged.loc[merged["key"] == k, "hand_id"]) for k in hands}
+
+    formed = ids(replace(PARAMS, ghost_min_world_agreement=None))
+    assert formed["0/Right"] & formed["1/Left"]  # without the check the ghost is a hand
+    kept = ids(replace(PARAMS, ghost_min_world_agreement=0.35))
+    assert not kept["0/Right"] & kept["1/Left"]  # A and B never share a hand ...
+    assert len(kept["0/Right"]) == len(kept["1/Left"]) == 1  # ... each is a one-view hand of its own
+    assert formed["0/Left"] == kept["0/Left"] and formed["1/Right"] == kept["1/Right"]  # the true hands stay
+
+
+def _truth_labels_of(views, truth, keys):
+    labels = []
+    for v, view in enumerate(views):
+        mine = truth[truth["camera"] == CAMERAS[v].name].set_index(["frame", "detection"])["key"]
+        found = mine.reindex(list(zip(view.frame.tolist(), view.detection.tolist()))).to_numpy()
+        labels.append(np.array([keys.index(k) for k in found], dtype=np.int64))
+    return views, None, labels

@@ -39,8 +39,9 @@ import numpy as np
 
 from hands3d.association.pairing import StereoCandidates
 from hands3d.association.params import AssociationParams
-from hands3d.association.tracks import Track
+from hands3d.association.tracks import Track, nanmedian_last
 from hands3d.association.views import ViewDetections
+from hands3d.reconstruction.mediapipe_shape import mediapipe_directions
 
 log = logging.getLogger(__name__)
 
@@ -260,33 +261,57 @@ def repair_groups(groups: list[list[Track]], views: list[ViewDetections], cand: 
     return out
 
 
-def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: StereoCandidates, ratio: float
-                ) -> tuple[list[int], np.ndarray]:
+def world_agreement(views: list[ViewDetections], cand: StereoCandidates) -> np.ndarray:
+    """(P,) per candidate pair, how well its two views' MediaPipe world landmarks agree on the hand's shape and
+    orientation in the world: the median over the 20 bones of the dot product of the bone's direction from each
+    view (:func:`hands3d.reconstruction.mediapipe_shape.mediapipe_directions`), 1 for the same directions; NaN
+    without world landmarks. The two views of one hand agree (median 0.8 on rendered sessions); two different
+    hands do not (median 0)."""
+    if views[0].world is None or views[1].world is None or cand.row_a.size == 0:
+        return np.full(cand.row_a.size, np.nan)
+    a = mediapipe_directions(views[0].world[cand.row_a], views[0].pixels[cand.row_a], views[0].camera)
+    b = mediapipe_directions(views[1].world[cand.row_b], views[1].pixels[cand.row_b], views[1].camera)
+    return nanmedian_last(np.sum(a * b, axis=-1))
+
+
+def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: StereoCandidates, ratio: float,
+                min_agreement: float | None = None) -> tuple[list[int], np.ndarray]:
     """Hands whose stereo pairs reproject `ratio` times worse than the session's pairs: two hands, each seen by
     one camera, whose views happen to triangulate into a plausible hand (a hand never seen by both cameras pairs
     with another such hand more easily than with nothing).
 
     A hand's pairs are the frames where it holds a detection of views 0 and 1 that form an admissible pair; its
     cost is their median reprojection error (px); the session's is the median over every hand's pairs.
+    With `min_agreement`, a hand whose pairs' median :func:`world_agreement` is below it is a ghost too: its two
+    views are two differently posed hands.
     Returns (the ghost groups' indices, (G,) each group's median pair cost, NaN without pairs)."""
     labels = group_labels(groups, views)
     pairs = np.flatnonzero(_agreed(labels[0], labels[1], cand))
     owner = labels[0][cand.row_a[pairs]]
     cost = cand.cost[pairs]
     medians = np.array([np.median(cost[owner == g]) if (owner == g).any() else np.nan for g in range(len(groups))])
-    if ratio <= 0 or pairs.size == 0:
+    if pairs.size == 0:
         return [], medians
-    reference = float(np.median(cost))
-    return [g for g in range(len(groups)) if medians[g] > ratio * reference], medians
+    ghosts = set()
+    if ratio > 0:
+        reference = float(np.median(cost))
+        ghosts |= {g for g in range(len(groups)) if medians[g] > ratio * reference}
+    if min_agreement is not None:
+        agreement = world_agreement(views, cand)[pairs]
+        for g in range(len(groups)):
+            mine = agreement[(owner == g) & np.isfinite(agreement)]
+            if mine.size and np.median(mine) < min_agreement:
+                ghosts.add(g)
+    return sorted(ghosts), medians
 
 
 def drop_ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: StereoCandidates,
                      used: list[np.ndarray], params: AssociationParams) -> list[list[Track]]:
     """The hands without the ghosts of :func:`ghost_hands` (``ghost_cost_ratio``); their detections are freed for
     the one-view hands (`used` is updated)."""
-    if params.ghost_cost_ratio <= 0 or not groups:
+    if (params.ghost_cost_ratio <= 0 and params.ghost_min_world_agreement is None) or not groups:
         return groups
-    ghosts, medians = ghost_hands(groups, views, cand, params.ghost_cost_ratio)
+    ghosts, medians = ghost_hands(groups, views, cand, params.ghost_cost_ratio, params.ghost_min_world_agreement)
     if not ghosts:
         return groups
     for g in ghosts:
@@ -294,8 +319,8 @@ def drop_ghost_hands(groups: list[list[Track]], views: list[ViewDetections], can
             for _, c, row in tr.observations:
                 used[c][row] = False
     finite = medians[np.isfinite(medians)]
-    log.info("association: %d hand(s) dropped as ghosts of two one-view hands (median pair error %s px; the "
-             "session's hands %s px)", len(ghosts), ", ".join(f"{medians[g]:.1f}" for g in ghosts),
-             ", ".join(f"{m:.1f}" for m in finite))
+    log.info("association: %d hand(s) dropped as ghosts of two one-view hands (their views' world landmarks "
+             "disagree, or their median pair error %s px against the session's hands' %s px)", len(ghosts),
+             ", ".join(f"{medians[g]:.1f}" for g in ghosts), ", ".join(f"{m:.1f}" for m in finite))
     dropped = set(ghosts)
     return [group for g, group in enumerate(groups) if g not in dropped]
