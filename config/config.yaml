@@ -166,11 +166,12 @@ association:
   ghost_cost_ratio: 0.0    # > 0: a hand whose pairs' median reprojection error is this many times the session's
                            # is taken for two one-view hands paired by accident and dropped; 0 (default): never
                            # (at 2.0 it removes ghosts but also true hands: README, "Scenario benchmark")
-  ghost_min_world_agreement: 0.35    # a hand whose two views' MediaPipe world landmarks agree less (median over its
-                                     # pairs of the bones' direction dot product; one hand's views: 0.8, two hands':
-                                     # 0) is a ghost of two one-view hands and dropped; null: never (README,
-                                     # "Scenario benchmark": on 24 development sessions the stereo hands lowest in
-                                     # agreement were 3 ghosts at -0.35-0.32, then true hands from 0.40)
+  ghost_min_world_agreement: null    # > -1: a hand whose two views' MediaPipe world landmarks agree less (median over
+                                     # its pairs of the bones' direction dot product; one hand's views: 0.8, two
+                                     # hands': 0) is a ghost of two one-view hands and dropped; null (default): never
+                                     # (at 0.35 it removed every ghost of 24 development sessions and nothing else,
+                                     # but dropped true hands in 5 of 60 reporting sessions: README "Scenario
+                                     # benchmark")
   one_view_tracks: true    # detections no stereo track took, linked per camera: hands seen by one camera only,
                            # with a person and a side (their 3D needs mono.from_size)
   one_view_release_frames: 15    # a stereo hand's one-view detections further than this from all its triangulated

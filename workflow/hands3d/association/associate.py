@@ -45,9 +45,9 @@ Method, per frame ``t``:
    run of clear stereo pairs (each detection's unique best pair) whose two views sit on two different tracks,
    one of which holds an incompatible detection in the other view, is given the one track its 3D positions
    continue; the conflict penalty of step 1 cannot keep a past mistake.
-   Ghosts: a hand whose stereo pairs' two views disagree in MediaPipe's world landmarks (median bone-direction
-   dot product below ``ghost_min_world_agreement``), or (``ghost_cost_ratio``, off by default) whose pairs
-   reproject that many times worse (median) than the session's, is taken for two hands each seen by one camera;
+   Ghosts (both checks off by default): a hand whose stereo pairs' two views disagree in MediaPipe's world
+   landmarks (median bone-direction dot product below ``ghost_min_world_agreement``), or whose pairs reproject
+   ``ghost_cost_ratio`` times worse (median) than the session's, is taken for two hands each seen by one camera;
    it is dropped and its detections left to step 7.
    One-view detections more than ``one_view_release_frames`` frames from every triangulated frame of their hand
    (:func:`hands3d.association.tracks.release_unverified`) are taken off it and left to step 7: only the image

@@ -51,7 +51,7 @@ class AssociationParams(Settings, section="association"):
     repair_min_frames: int = 3  # clear pairs a split run needs to be repaired
     ghost_cost_ratio: float = 0.0  # > 0: a hand whose pairs' median error exceeds this times the session's is a
     # ghost and dropped (off by default: at 2 it also drops true hands, README "Scenario benchmark")
-    ghost_min_world_agreement: float | None = 0.35  # a hand whose two views' MediaPipe world landmarks agree less
+    ghost_min_world_agreement: float | None = None  # a hand whose two views' MediaPipe world landmarks agree less
     # (median bone-direction dot product of its pairs) is a ghost of two hands and dropped; None: never
     one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own
     one_view_release_frames: int = 15  # a stereo hand's one-view detections further than this many frames from its
