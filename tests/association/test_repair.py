@@ -38,15 +38,15 @@ def _diverged(cases):
     return views, cand, labels, diverged
 
 
-def _truth_labels(landmarks, truth):
-    """Views, candidates and the true label (index in KEYS) of every detection row."""
+def _truth_labels(landmarks, truth, keys=KEYS):
+    """Views, candidates and the true label (index in `keys`) of every detection row."""
     views = load_views(landmarks, CAMERAS, 0.0)
     cand = stereo_candidates(views[0], views[1], PARAMS)
     labels = []
     for v, view in enumerate(views):
         mine = truth[truth["camera"] == CAMERAS[v].name].set_index(["frame", "detection"])["key"]
-        keys = mine.reindex(list(zip(view.frame.tolist(), view.detection.tolist()))).to_numpy()
-        labels.append(np.array([KEYS.index(k) for k in keys], dtype=np.int64))
+        found = mine.reindex(list(zip(view.frame.tolist(), view.detection.tolist()))).to_numpy()
+        labels.append(np.array([list(keys).index(k) for k in found], dtype=np.int64))
     return views, cand, labels
 
 
@@ -184,10 +184,8 @@ def _ghost_with_world(n: int = 60):
 
 def test_a_ghost_whose_views_disagree_in_world_landmarks_is_dropped():
     hands, landmarks, truth = _ghost_with_world()
-    views = load_views(landmarks, CAMERAS, 0.0)
-    cand = stereo_candidates(views[0], views[1], PARAMS)
+    views, cand, labels = _truth_labels(landmarks, truth, list(hands))
     agreement = world_agreement(views, cand)
-    _, _, labels = _truth_labels_of(views, truth, list(hands))
     same = labels[0][cand.row_a] == labels[1][cand.row_b]
     admissible = np.isfinite(cand.cost)
     assert np.all(agreement[same & admissible] > 0.95)  # exact world landmarks of one hand agree
@@ -205,12 +203,3 @@ def test_a_ghost_whose_views_disagree_in_world_landmarks_is_dropped():
     assert not kept["0/Right"] & kept["1/Left"]  # A and B never share a hand ...
     assert len(kept["0/Right"]) == len(kept["1/Left"]) == 1  # ... each is a one-view hand of its own
     assert formed["0/Left"] == kept["0/Left"] and formed["1/Right"] == kept["1/Right"]  # the true hands stay
-
-
-def _truth_labels_of(views, truth, keys):
-    labels = []
-    for v, view in enumerate(views):
-        mine = truth[truth["camera"] == CAMERAS[v].name].set_index(["frame", "detection"])["key"]
-        found = mine.reindex(list(zip(view.frame.tolist(), view.detection.tolist()))).to_numpy()
-        labels.append(np.array([keys.index(k) for k in found], dtype=np.int64))
-    return views, None, labels
