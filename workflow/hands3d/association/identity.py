@@ -129,7 +129,7 @@ def persons_together(anchors: list[np.ndarray], presence: np.ndarray, sides: np.
         middle = _weighted_median(centre, w)  # (S, 3)
         far = np.minimum(np.sum((centre[None] - middle[:, None]) ** 2, axis=-1), crowd_mm ** 2)  # (S, H)
         cost += np.sum(w * far, axis=1)
-        crowd = (mine @ present) >= 3  # (S, F)
+        crowd = (mine @ present) >= 3  # (S, P): the pattern gives a person three hands or more
         crowd |= ((mine * right) @ present >= 2) | ((mine * left) @ present >= 2)
         cost += crowd_mm ** 2 * (crowd @ frames)
     if max_span_mm is not None and stereo is not None:

@@ -341,7 +341,8 @@ def release_unverified(groups: Sequence[Sequence[Track]], used: Sequence[np.ndar
                     used[c][row] = False
             tr.observations = [o for o, drop in zip(tr.observations, far) if not drop]
             kept = frames[~far]
-            tr.first_frame, tr.last_frame = int(kept.min()), int(kept.max())
+            if kept.size:
+                tr.first_frame, tr.last_frame = int(kept.min()), int(kept.max())
             released += int(far.sum())
     return released
 
@@ -361,15 +362,15 @@ def resolve_overlaps(group: Sequence[Track], used: Sequence[np.ndarray]) -> int:
         if len({row for _, row in held}) < 2:
             continue
         distance = [int(np.min(np.abs(np.asarray(group[k].stereo_frames) - f))) for k, _ in held]
-        best = int(np.argmin(distance))
-        for j, (k, row) in enumerate(held):
-            if row != held[best][1]:
+        keep_row = held[int(np.argmin(distance))][1]
+        for k, row in held:
+            if row != keep_row:
                 drop.add((k, f, c))
                 used[c][row] = False
     for k, tr in enumerate(group):
         mine = [o for o in tr.observations if (k, o[0], o[1]) not in drop]
         if len(mine) != len(tr.observations):
             tr.observations = mine
-            frames = [f for f, _, _ in mine]
-            tr.first_frame, tr.last_frame = min(frames), max(frames)
+            if mine:
+                tr.first_frame, tr.last_frame = min(f for f, _, _ in mine), max(f for f, _, _ in mine)
     return len(drop)
