@@ -13,11 +13,12 @@ camera, into one-view tracklets:
 
 Each kept tracklet is one hand. Its position in 3D is estimated from its size
 (:func:`hands3d.geometry.size_depth.place_shape` with MediaPipe's metric world landmarks, rescaled by how much
-larger the session's stereo hands are than MediaPipe's world landmarks of them), so that it gets a person
-like the stereo hands (:func:`hands3d.association.identity.persons_of_hands`: the person whose hands'
-forearm anchors are nearest to its own). Its side: if that person has a stereo hand over most of its frames and
-that hand's side is confident, the other side (one person, one left and one right hand); otherwise MediaPipe's
-labels, weighted by their scores.
+larger the session's stereo hands are than MediaPipe's world landmarks of them), so that it gets a person like the
+stereo hands (here the person whose stereo hands' forearm anchors are nearest to its own; with ``persons_together``
+the association then decides the persons of all hands at once,
+:func:`hands3d.association.identity.persons_together`, and the sides again). Its side: if that person has a stereo
+hand over most of its frames and that hand's side is confident, the other side (one person, one left and one right
+hand); otherwise MediaPipe's labels, weighted by their scores.
 """
 
 from __future__ import annotations
