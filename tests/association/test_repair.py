@@ -185,7 +185,7 @@ def _ghost_with_world(n: int = 60):
 def test_a_ghost_whose_views_disagree_in_world_landmarks_is_dropped():
     hands, landmarks, truth = _ghost_with_world()
     views, cand, labels = _truth_labels(landmarks, truth, list(hands))
-    agreement = world_agreement(views, cand)
+    agreement = world_agreement(views, cand.row_a, cand.row_b)
     same = labels[0][cand.row_a] == labels[1][cand.row_b]
     admissible = np.isfinite(cand.cost)
     assert np.all(agreement[same & admissible] > 0.95)  # exact world landmarks of one hand agree

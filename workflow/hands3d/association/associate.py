@@ -90,7 +90,14 @@ from hands3d.association.params import AssociationParams
 from hands3d.association.repair import drop_ghost_hands, repair_groups
 from hands3d.association.side_changes import split_side_changes
 from hands3d.association.tracker import Tracker, extend_backward
-from hands3d.association.tracks import Track, merge_overlapping, release_unverified, resolve_overlaps, stitch_tracks
+from hands3d.association.tracks import (
+    Track,
+    hand_frames,
+    merge_overlapping,
+    release_unverified,
+    resolve_overlaps,
+    stitch_tracks,
+)
 from hands3d.association.views import ViewDetections, empty_tracks, load_views
 from hands3d.geometry.camera import Camera
 
@@ -109,20 +116,18 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     anchors, wrists = forearm_anchors(groups, params)
     anchors += [h.anchors[np.isfinite(h.anchors).all(axis=1)] for h in hands]
     wrists += [h.wrists[np.isfinite(h.wrists).all(axis=1)] for h in hands]
-    frames = [np.unique([f for tr in g for f, _, _ in tr.observations]) for g in groups]
-    frames += [views[h.view].frame[h.rows] for h in hands]
+    frames = [hand_frames(g) for g in groups] + [views[h.view].frame[h.rows] for h in hands]
     n_frames = int(max(f.max() for f in frames if f.size)) + 1
     presence = np.zeros((len(frames), n_frames), dtype=bool)
     for k, f in enumerate(frames):
         presence[k, f] = True
     confident = np.array([np.sign(s) if abs(s) >= params.side_min_evidence else 0.0 for s in scores]
                          + [0.0] * len(hands))
-    new = persons_together(anchors, presence, confident, wrists, cameras, persons + [h.person for h in hands],
-                           params.crowd_mm, np.r_[np.ones(len(groups), bool), np.zeros(len(hands), bool)],
-                           params.max_person_span_mm)
-    if new != persons + [h.person for h in hands]:
-        log.info("association: persons of the %d hands decided together: %s -> %s", len(new),
-                 persons + [h.person for h in hands], new)
+    initial = persons + [h.person for h in hands]
+    new = persons_together(anchors, presence, confident, wrists, cameras, initial, params.crowd_mm,
+                           np.r_[np.ones(len(groups), bool), np.zeros(len(hands), bool)], params.max_person_span_mm)
+    if new != initial:
+        log.info("association: persons of the %d hands decided together: %s -> %s", len(new), initial, new)
     for h, p in zip(hands, new[len(groups):]):
         h.person = p
     persons = new[:len(groups)]

@@ -31,7 +31,7 @@ import numpy as np
 
 from hands3d.association.identity import forearm_anchors, split_persons
 from hands3d.association.params import AssociationParams
-from hands3d.association.tracks import Track, assign, nanmedian_last
+from hands3d.association.tracks import Track, assign, hand_frames, nanmedian_last
 from hands3d.association.views import ViewDetections
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.size_depth import place_shape
@@ -182,8 +182,7 @@ def one_view_side(hand: OneViewHand, view: ViewDetections, groups: list[list[Tra
     for group, person, side, score in zip(groups, persons, sides, side_scores):
         if person != hand.person or abs(score) < params.side_min_evidence:
             continue
-        seen = np.unique([f for tr in group for f, _, _ in tr.observations])
-        covered[side] |= np.isin(frames, seen)
+        covered[side] |= np.isin(frames, hand_frames(group))
     share = {side: float(c.mean()) for side, c in covered.items()}
     if share["Left"] > 0.5 and share["Right"] <= 0.5:
         return "Right"
@@ -201,7 +200,7 @@ def same_hands(hands: list[OneViewHand], views: list[ViewDetections], groups: li
 
     One person has one left and one right hand: two tracks of the same person and side that never coexist are
     one hand seen at different times (e.g. by one camera, then the other, or before and after a long gap)."""
-    owners_frames = [np.unique([f for tr in g for f, _, _ in tr.observations]) for g in groups]
+    owners_frames = [hand_frames(g) for g in groups]
     owners_key: list[tuple[int, str] | None] = [(p, s) for p, s in zip(persons, sides)]
     out: list[int] = []
     for k, hand in enumerate(hands):

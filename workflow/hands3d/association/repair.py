@@ -261,16 +261,17 @@ def repair_groups(groups: list[list[Track]], views: list[ViewDetections], cand: 
     return out
 
 
-def world_agreement(views: list[ViewDetections], cand: StereoCandidates) -> np.ndarray:
-    """(P,) per candidate pair, how well its two views' MediaPipe world landmarks agree on the hand's shape and
-    orientation in the world: the median over the 20 bones of the dot product of the bone's direction from each
-    view (:func:`hands3d.reconstruction.mediapipe_shape.mediapipe_directions`), 1 for the same directions; NaN
-    without world landmarks. The two views of one hand agree (median 0.8 on rendered sessions); two different
-    hands do not (median 0)."""
-    if views[0].world is None or views[1].world is None or cand.row_a.size == 0:
-        return np.full(cand.row_a.size, np.nan)
-    a = mediapipe_directions(views[0].world[cand.row_a], views[0].pixels[cand.row_a], views[0].camera)
-    b = mediapipe_directions(views[1].world[cand.row_b], views[1].pixels[cand.row_b], views[1].camera)
+def world_agreement(views: list[ViewDetections], row_a: np.ndarray, row_b: np.ndarray) -> np.ndarray:
+    """(P,) per pair (detection row_a[p] of view 0, row_b[p] of view 1), how well the two views' MediaPipe world
+    landmarks agree on the hand's shape and orientation in the world: the median over the 20 bones of the dot
+    product of the bone's direction from each view
+    (:func:`hands3d.reconstruction.mediapipe_shape.mediapipe_directions`), 1 for the same directions; NaN without
+    world landmarks. The two views of one hand agree (median 0.8 on rendered sessions); two different hands do
+    not (median 0)."""
+    if views[0].world is None or views[1].world is None or row_a.size == 0:
+        return np.full(row_a.size, np.nan)
+    a = mediapipe_directions(views[0].world[row_a], views[0].pixels[row_a], views[0].camera)
+    b = mediapipe_directions(views[1].world[row_b], views[1].pixels[row_b], views[1].camera)
     return nanmedian_last(np.sum(a * b, axis=-1))
 
 
@@ -297,7 +298,7 @@ def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: St
         reference = float(np.median(cost))
         ghosts |= {g for g in range(len(groups)) if medians[g] > ratio * reference}
     if min_agreement is not None:
-        agreement = world_agreement(views, cand)[pairs]
+        agreement = world_agreement(views, cand.row_a[pairs], cand.row_b[pairs])  # the hands' own pairs only
         for g in range(len(groups)):
             mine = agreement[(owner == g) & np.isfinite(agreement)]
             if mine.size and np.median(mine) < min_agreement:

@@ -73,10 +73,9 @@ def side_change_points(votes: np.ndarray, min_evidence: float) -> list[int]:
         side[starts[weakest]:stops[weakest]] *= -1
 
 
-def _part(track: Track, index: int, lo: int, hi: int, order: np.ndarray) -> Track:
+def _part(track: Track, index: int, lo: int, hi: int, order: np.ndarray, frames: np.ndarray) -> Track:
     """The part of `track` from frame `lo` up to, not including, `hi`, as a new track numbered `index`.
-    order: the track's triangulated frames' order in time."""
-    frames = np.asarray(track.stereo_frames)[order]
+    order: the track's triangulated frames' order in time; frames: those frames in that order."""
     keep = order[(frames >= lo) & (frames < hi)]
     observations = [o for o in track.observations if lo <= o[0] < hi]
     seen = [f for f, _, _ in observations]
@@ -107,7 +106,8 @@ def split_side_changes(tracks: Sequence[Track], min_evidence: float) -> list[Tra
         frames = np.asarray(track.stereo_frames)[order]
         seen = [f for f, _, _ in track.observations]
         bounds = [min(seen)] + [int(frames[k]) for k in cuts] + [max(seen) + 1]
-        parts = [_part(track, next_index + k, lo, hi, order) for k, (lo, hi) in enumerate(zip(bounds, bounds[1:]))]
+        parts = [_part(track, next_index + k, lo, hi, order, frames)
+                 for k, (lo, hi) in enumerate(zip(bounds, bounds[1:]))]
         next_index += len(parts)
         log.info("track %d changes side %d time(s) (frames %s): cut into %d tracks", track.index, len(cuts),
                  [int(frames[k]) for k in cuts], len(parts))

@@ -20,7 +20,7 @@ from hands3d.geometry.projection import project
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Track", "assign", "stitch_tracks", "merge_overlapping", "nanmedian_last"]
+__all__ = ["Track", "assign", "stitch_tracks", "merge_overlapping", "nanmedian_last", "hand_frames"]
 
 _BIG = 1e9
 
@@ -161,6 +161,11 @@ class Track:
             self.joints = predicted
         self.last_frame = frame
         self.first_frame = min(self.first_frame, frame)
+
+
+def hand_frames(group: Sequence[Track]) -> np.ndarray:
+    """The sorted unique frames in which a hand (group of tracklets) holds a detection in any view."""
+    return np.unique([f for tr in group for f, _, _ in tr.observations]).astype(np.int64)
 
 
 def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_frames: int, gate_mm: float,
