@@ -179,10 +179,13 @@ association:
                                  # camera alone may pass onto another hand); same_hands joins them back when their
                                  # person and side are the hand's; 0: never
   one_view_min_frames: 25    # detections such a hand needs
+  one_view_person_change_evidence: 5.0    # a one-view hand whose size-placed forearm anchors vote this many frames
+                                          # for one person, then as many for the other, is cut there (0: never)
   # person and side
   forearm_mm: 250.0    # wrist-to-anchor distance for the person of a hand
   side_evidence_scale: 0.15    # chirality giving a full vote for one frame
   side_label_weight: 0.5    # MediaPipe label weight, in frames of evidence (a tie-breaker)
+  mixed_label_side_weight: 0.5    # weight of the 3D side vote of a pair whose two views' MediaPipe labels differ
   side_min_evidence: 3.0    # |side score| above which two tracklets are confidently of one side
   side_mismatch_mm: 40.0    # added to a hand-to-track distance whose side contradicts the track's
   side_change_evidence: 5.0    # a track whose 3D hands vote this many frames for one side, then as many for the

@@ -165,9 +165,11 @@ properties:
       one_view_tracks: {type: boolean, default: true}
       one_view_release_frames: {type: integer, minimum: 0, default: 15}
       one_view_min_frames: {type: integer, minimum: 1, default: 25}
+      one_view_person_change_evidence: {type: number, minimum: 0, default: 5.0}
       forearm_mm: {type: number, minimum: 0, default: 250.0}
       side_evidence_scale: {type: number, exclusiveMinimum: 0, default: 0.15}
       side_label_weight: {type: number, minimum: 0, default: 0.5}
+      mixed_label_side_weight: {type: number, minimum: 0, maximum: 1, default: 0.5}
       side_min_evidence: {type: number, minimum: 0, default: 3.0}
       side_mismatch_mm: {type: number, minimum: 0, default: 40.0}
       persons_together: {type: boolean, default: true}

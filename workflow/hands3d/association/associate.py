@@ -54,8 +54,9 @@ Method, per frame ``t``:
    motion tied them to the hand, and a track followed by one camera alone may pass onto another hand; step 7
    joins them back when their person and side are the hand's.
 5. Side per track (:mod:`hands3d.geometry.handedness`): each triangulated frame votes with its 3D chirality
-   (``side_evidence_scale`` gives a full vote), except when the two views' MediaPipe labels disagree (one
-   of them is then often a mirror-image fit); MediaPipe's labels only break ties (``side_label_weight``).
+   (``side_evidence_scale`` gives a full vote), with weight ``mixed_label_side_weight`` when the two views'
+   MediaPipe labels disagree (one of them may be a mirror-image fit); MediaPipe's labels only break ties
+   (``side_label_weight``).
 6. Person per track: each person's hands live on their own side of the table, and a hand points away from
    its owner, so the "forearm anchor" (wrist moved ``forearm_mm`` back against the wrist->middle-MCP
    direction) of one person's hands clusters far from the other's. Tracks are split in two along the

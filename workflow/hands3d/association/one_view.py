@@ -9,7 +9,10 @@ camera, into one-view tracklets:
   detection, gated by ``mono_gate_px`` growing by ``mono_gate_growth_px`` per missed frame up to
   ``mono_gate_max_px``; a tracklet ends after ``max_gap_frames`` frames without a detection;
 - a tracklet is kept with at least ``one_view_min_frames`` detections, unless most of its detections lie on a
-  detection a track already took in the same frame (a duplicate of a tracked hand).
+  detection a track already took in the same frame (a duplicate of a tracked hand);
+- a tracklet whose size-placed forearm anchors move for good from near one person's stereo hands to near the
+  other's (``one_view_person_change_evidence`` votes each side) is cut there: linked in the image alone, it has
+  passed onto the partner's hand (:func:`split_person_changes`).
 
 Each kept tracklet is one hand. Its position in 3D is estimated from its size
 (:func:`hands3d.geometry.size_depth.place_shape` with MediaPipe's metric world landmarks, rescaled by how much
@@ -31,6 +34,7 @@ import numpy as np
 
 from hands3d.association.identity import forearm_anchors, split_persons
 from hands3d.association.params import AssociationParams
+from hands3d.association.side_changes import side_change_points
 from hands3d.association.tracks import Track, assign, hand_frames, nanmedian_last
 from hands3d.association.views import ViewDetections
 from hands3d.geometry.camera import Camera
@@ -153,14 +157,19 @@ def one_view_hands(views: list[ViewDetections], used: list[np.ndarray], groups: 
     for h in hands:
         view = views[h.view]
         h.wrists, h.anchors = estimate_positions(view, h.rows, view.world[h.rows] * 1000.0, scale, params.forearm_mm)
+    centre = {p: np.median(np.concatenate([a for a, q in zip(stereo_anchors, persons) if q == p and len(a)]), axis=0)
+              for p in set(persons) if any(len(a) for a, q in zip(stereo_anchors, persons) if q == p)}
+    if len(centre) == 2 and params.one_view_person_change_evidence > 0:
+        hands = split_person_changes(hands, centre, params.one_view_person_change_evidence,
+                                     params.one_view_min_frames)
+    for h in hands:
         used[h.view][h.rows] = True
+    if not hands:
+        return []
     finite = [a[np.isfinite(a).all(axis=1)] for a in (h.anchors for h in hands)]
-    if any(len(a) for a in stereo_anchors):
-        centre = {p: np.median(np.concatenate([a for a, q in zip(stereo_anchors, persons) if q == p and len(a)]),
-                               axis=0)
-                  for p in set(persons) if any(len(a) for a, q in zip(stereo_anchors, persons) if q == p)}
+    if centre:
         for h, a in zip(hands, finite):
-            if len(a) and centre:
+            if len(a):
                 here = np.median(a, axis=0)
                 h.person = min(centre, key=lambda p: float(np.linalg.norm(centre[p] - here)))
     else:
@@ -172,6 +181,43 @@ def one_view_hands(views: list[ViewDetections], used: list[np.ndarray], groups: 
     log.info("association: %d hands seen by one camera only (%s)", len(hands),
              ", ".join(f"{cameras[h.view].name} {h.rows.size} frames, person {h.person} {h.side}" for h in hands))
     return hands
+
+
+def person_votes(anchors: np.ndarray, centre: dict[int, np.ndarray]) -> np.ndarray:
+    """(R,) per detection, in [-1, 1]: > 0 nearer the second person's centre (the larger person number), < 0 the
+    first's; the difference of the distances in units of half the centres' distance (0 where the anchor is NaN).
+
+    anchors: (R, 3) forearm anchors; centre: two persons -> (3,) median forearm anchor of their stereo hands."""
+    first, second = (centre[p] for p in sorted(centre))
+    half = 0.5 * float(np.linalg.norm(second - first))
+    with np.errstate(invalid="ignore"):
+        votes = (np.linalg.norm(anchors - first, axis=1) - np.linalg.norm(anchors - second, axis=1)) / max(half, 1.0)
+    return np.clip(np.nan_to_num(votes), -1.0, 1.0)
+
+
+def split_person_changes(hands: list[OneViewHand], centre: dict[int, np.ndarray], min_evidence: float,
+                         min_frames: int) -> list[OneViewHand]:
+    """One-view hands cut where their detections move for good from near one person to near the other.
+
+    A one-view tracklet is linked in the image alone: when its hand leaves (out of view, or hidden), the
+    partner's hand passing nearby in that camera can continue it. Each detection votes for the person whose
+    stereo hands' forearm anchors (`centre`) are nearer to its own size-placed anchor (:func:`person_votes`),
+    and the votes are cut like a track's side votes (:func:`hands3d.association.side_changes.side_change_points`
+    with `min_evidence`). Parts with fewer than `min_frames` detections are dropped (their detections stay free)."""
+    out: list[OneViewHand] = []
+    for h in hands:
+        cuts = side_change_points(person_votes(h.anchors, centre), min_evidence)
+        if not cuts:
+            out.append(h)
+            continue
+        bounds = [0, *cuts, h.rows.size]
+        parts = [OneViewHand(h.view, h.rows[a:b], anchors=h.anchors[a:b], wrists=h.wrists[a:b])
+                 for a, b in zip(bounds[:-1], bounds[1:])]
+        kept = [part for part in parts if part.rows.size >= min_frames]
+        log.info("association: a one-view hand of %d detections moves between the persons at its "
+                 "detections %s: %d of its %d parts kept", h.rows.size, cuts, len(kept), len(parts))
+        out += kept
+    return out
 
 
 def one_view_side(hand: OneViewHand, view: ViewDetections, groups: list[list[Track]], persons: list[int],

@@ -23,8 +23,8 @@ class StereoCandidates:
 
     row_a, row_b: (P,) detection rows; frame: (P,); points: (P, 21, 3); cost: (P,) median landmark
     reprojection error px (inf if inadmissible); side_vote: (P,) in [-1, 1], the clipped
-    :func:`hands3d.geometry.handedness.chirality` of the triangulated hand (> 0 right), 0 when the two views'
-    MediaPipe labels disagree.
+    :func:`hands3d.geometry.handedness.chirality` of the triangulated hand (> 0 right), times
+    ``mixed_label_side_weight`` when the two views' MediaPipe labels disagree.
     bounds: frame -> (start, stop) slice of the frame's pairs.
     """
 
@@ -64,9 +64,12 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     stops = np.r_[starts[1:], n]
     bounds = {int(frame[s]): (int(s), int(e)) for s, e in zip(starts, stops)}
     side_vote = np.nan_to_num(np.clip(chirality(points) / params.side_evidence_scale, -1.0, 1.0))
-    # When the two views' MediaPipe labels disagree, one view is often a mirror-image fit (MediaPipe took a
-    # left hand for a right one and placed thumb and pinky accordingly): that pair's geometry cannot vote.
-    side_vote[(view_a.label[row_a] * view_b.label[row_b]) < 0] = 0.0
+    # When the two views' MediaPipe labels disagree, one view may be a mirror-image fit (MediaPipe took a left
+    # hand for a right one and placed thumb and pinky accordingly): that pair's geometry votes with less weight.
+    # (On development seeds 1-24, the chirality of true pairs had the right sign in 98 % of pairs with agreeing
+    # labels, 88 % with disagreeing ones: weak evidence, but a hand that one view mislabels most of the time
+    # otherwise casts almost no vote.)
+    side_vote[(view_a.label[row_a] * view_b.label[row_b]) < 0] *= params.mixed_label_side_weight
     return StereoCandidates(row_a, row_b, frame, points, cost, side_vote, bounds)
 
 

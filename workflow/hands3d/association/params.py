@@ -57,10 +57,14 @@ class AssociationParams(Settings, section="association"):
     one_view_release_frames: int = 15  # a stereo hand's one-view detections further than this many frames from its
     # triangulated frames are released to the one-view hands (0: never)
     one_view_min_frames: int = 25  # detections such a one-view hand needs
+    one_view_person_change_evidence: float = 5.0  # a one-view hand whose size-placed anchors vote this many frames
+    # for one person, then as many for the other, is cut there (0: never)
     # person and side
     forearm_mm: float = 250.0  # wrist-to-anchor distance for the person of a hand
     side_evidence_scale: float = 0.15  # chirality giving a full vote for one frame
     side_label_weight: float = 0.5  # MediaPipe label weight, in frames of evidence (a tie-breaker)
+    mixed_label_side_weight: float = 0.5  # weight of the side vote of a pair whose views' MediaPipe labels differ
+    # (its chirality was right in 88 % of such true pairs on development seeds, 98 % with agreeing labels)
     side_min_evidence: float = 3.0  # |side score| above which two tracklets are confidently of one side
     side_mismatch_mm: float = 40.0  # added to a hand-to-track distance whose side contradicts the track's
     persons_together: bool = True  # persons of all hands at once, one-view ones too, two hands per person at a time
