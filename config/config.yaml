@@ -172,6 +172,8 @@ association:
                                      # (at 0.35 it removed every ghost of 24 development sessions and nothing else,
                                      # but dropped true hands in 5 of 60 reporting sessions: README "Scenario
                                      # benchmark")
+  fill_gate_px: 25.0    # a hand-frame held by one view gets the other view's free detection when their pair costs
+                        # at most this (px) and triangulates near the hand's 3D track (0: never)
   one_view_tracks: true    # detections no stereo track took, linked per camera: hands seen by one camera only,
                            # with a person and a side (their 3D needs mono.from_size)
   one_view_release_frames: 15    # a stereo hand's one-view detections further than this from all its triangulated

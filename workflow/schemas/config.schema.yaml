@@ -162,6 +162,7 @@ properties:
       repair_min_frames: {type: integer, minimum: 1, default: 3}
       ghost_cost_ratio: {type: number, minimum: 0, default: 0.0}
       ghost_min_world_agreement: {type: [number, "null"], minimum: -1, maximum: 1, default: null}
+      fill_gate_px: {type: number, minimum: 0, default: 25.0}
       one_view_tracks: {type: boolean, default: true}
       one_view_release_frames: {type: integer, minimum: 0, default: 15}
       one_view_min_frames: {type: integer, minimum: 1, default: 25}

@@ -72,6 +72,11 @@ hand_id is numbered 0..n-1 in order of first appearance (frame, then camera orde
    no track took, linked per camera over time; a tracklet of ``one_view_min_frames`` or more is a hand of its
    own, its person from its size-estimated forearm anchor, its side the other one of its person's stereo hand.
 
+8. Views filled in (``fill_gate_px``, :mod:`hands3d.association.fill_views`): a frame where a hand holds one
+   camera's detection and the other camera's detection of it lies free (its pair cost was above
+   ``cross_view_gate_px``) gets that detection when the pair costs at most ``fill_gate_px`` and triangulates within
+   the track gate of the hand's nearest triangulated frame.
+
 Only the first two cameras form pairs.
 """
 
@@ -84,6 +89,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from hands3d.association.fill_views import fill_missing_views
 from hands3d.association.identity import forearm_anchors, persons_of_hands, persons_together, side_score
 from hands3d.association.one_view import OneViewHand, one_view_hands, one_view_side, same_hands
 from hands3d.association.pairing import stereo_candidates
@@ -216,6 +222,8 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
         if hands:
             log.info("association: %d one-view hands, %d of them joined to a hand of the same person and side",
                      len(hands), sum(g != n_stereo + k for k, g in enumerate(owners)))
+    filled = fill_missing_views(records, groups, views, candidates, params)
+    records += filled
     if not records:
         return empty_tracks()
     obs = pd.DataFrame(records, columns=["frame", "view", "detection", "group"])

@@ -53,6 +53,8 @@ class AssociationParams(Settings, section="association"):
     # ghost and dropped (off by default: at 2 it also drops true hands, README "Scenario benchmark")
     ghost_min_world_agreement: float | None = None  # a hand whose two views' MediaPipe world landmarks agree less
     # (median bone-direction dot product of its pairs) is a ghost of two hands and dropped; None: never
+    fill_gate_px: float = 25.0  # a hand-frame held by one view gets the other view's free detection when their pair
+    # costs at most this and triangulates near the hand (0: never)
     one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own
     one_view_release_frames: int = 15  # a stereo hand's one-view detections further than this many frames from its
     # triangulated frames are released to the one-view hands (0: never)

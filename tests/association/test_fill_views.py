@@ -1,0 +1,91 @@
+"""A hand-frame that one view alone holds gets the other view's free detection of it (fill_gate_px), and not a free
+detection that pairs as cheaply but puts the hand elsewhere (hands3d.association.fill_views)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from hands3d.association.associate import AssociationParams, associate
+from hands3d.association.fill_views import fill_missing_views
+from hands3d.association.pairing import stereo_candidates
+from hands3d.association.tracks import Track
+from hands3d.association.views import load_views
+
+from fixtures import CAMERAS, render_detections, scene
+
+N = 60
+NOISY = slice(20, 40)
+
+
+def _noisy_in_camera_2(noise_px: float = 45.0, seed: int = 2):
+    """Four hands in stereo; camera 2's landmarks of person 0's right hand get `noise_px` of extra noise in frames
+    20-39, so that the pair of its two views costs about as much as cross_view_gate_px."""
+    landmarks, truth = render_detections(scene(N, seed=seed), seed=seed)
+    table = landmarks[CAMERAS[1].name]
+    mine = truth[(truth["camera"] == CAMERAS[1].name) & (truth["key"] == "0/Right")
+                 & truth["frame"].between(NOISY.start, NOISY.stop - 1)]
+    rows = table.set_index(["frame", "detection"]).index.isin(mine.set_index(["frame", "detection"]).index)
+    rng = np.random.default_rng(0)
+    table.loc[rows, ["x", "y"]] += rng.normal(0.0, noise_px, (int(rows.sum()), 2))
+    return landmarks, truth
+
+
+def _keys(truth, views):
+    out = []
+    for camera, view in zip(CAMERAS, views):
+        key = truth[truth["camera"] == camera.name].set_index(["frame", "detection"])["key"]
+        out.append(key.loc[list(zip(view.frame, view.detection))].to_numpy())
+    return out
+
+
+def test_the_other_views_free_detection_of_a_hand_frame_is_given_to_the_hand():
+    landmarks, truth = _noisy_in_camera_2()
+    views = load_views(landmarks, CAMERAS)
+    cand = stereo_candidates(views[0], views[1], AssociationParams())
+    key_a, key_b = _keys(truth, views)
+    true = (key_a[cand.row_a] == "0/Right") & (key_b[cand.row_b] == "0/Right") & (cand.frame >= 20) & (cand.frame < 40)
+    assert (cand.cost[true] > AssociationParams().cross_view_gate_px).sum() >= 6  # above the pairing gate ...
+    assert (cand.cost[true] <= 25.0).all()  # ... and below the fill gate
+
+    def unassigned(params):
+        m = associate(landmarks, CAMERAS, params).merge(truth, on=["frame", "camera", "detection"], how="right")
+        hand = m[m["key"] == "0/Right"]
+        assert hand["hand_id"].nunique() == 1
+        noisy = hand[hand["frame"].between(20, 39)]
+        return int(noisy["hand_id"].isna().sum()), m
+
+    missing, _ = unassigned(replace(AssociationParams(), fill_gate_px=0.0))
+    assert missing >= 6  # the failure: those frames are held by camera 1 alone, camera 2's detection left free
+    missing, m = unassigned(AssociationParams())
+    assert missing == 0
+    for key, g in m.dropna(subset=["hand_id"]).groupby("key"):  # nobody holds another hand's detection
+        assert g["hand_id"].nunique() == 1, key
+    assert m["hand_id"].isna().sum() == 0
+
+
+def test_a_free_detection_that_pairs_cheaply_but_puts_the_hand_elsewhere_is_not_taken():
+    hands = scene(N, seed=5)
+    decoy = np.full_like(hands["0/Right"], np.nan)
+    decoy[NOISY] = hands["0/Right"][NOISY] * (1.0 + 300.0 / 1450.0)  # along camera 1's rays, 300 mm deeper
+    hands["2/Right"] = decoy
+    drop = {("0/Right", 1): np.isin(np.arange(N), np.arange(20, 40)), ("2/Right", 0): np.ones(N, bool)}
+    landmarks, truth = render_detections(hands, seed=5, drop=drop)
+    views = load_views(landmarks, CAMERAS)
+    params = AssociationParams()
+    cand = stereo_candidates(views[0], views[1], params)
+    key_a, key_b = _keys(truth, views)
+    lure = (key_a[cand.row_a] == "0/Right") & (key_b[cand.row_b] == "2/Right")
+    assert lure.sum() >= 10 and (cand.cost[lure] <= params.fill_gate_px).all()  # the decoy pairs with the hand
+    # the hand as tracked: both views outside frames 20-39, camera 1 alone inside them
+    stereo = [f for f in range(N) if not 20 <= f < 40]
+    track = Track(index=0, joints=hands["0/Right"][-1], velocity=np.zeros(3), first_frame=0, last_frame=N - 1,
+                  observations=[], stereo_frames=stereo, stereo_joints=[hands["0/Right"][f] for f in stereo])
+    group = {"0/Right": 0, "0/Left": 1, "1/Left": 2, "1/Right": 3}  # the other hands' tracks hold their views
+    records = [(int(f), v, int(d), group[k]) for v, view in enumerate(views) for f, d, k in
+               zip(view.frame, view.detection, (key_a, key_b)[v]) if k in group]
+    assert fill_missing_views(records, [[track]], views, cand, params) == []  # 300 mm from the hand: not taken
+    near = replace(params, track_gate_mm=400.0, track_gate_max_mm=400.0)
+    filled = fill_missing_views(records, [[track]], views, cand, near)  # with a gate that lets it in, it would be
+    assert len(filled) == lure.sum() and {v for _, v, _, _ in filled} == {1}

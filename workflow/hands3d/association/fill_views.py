@@ -1,0 +1,108 @@
+"""The other view of a hand-frame that one view alone holds, when it is free and pairs with it.
+
+After tracking, a hand often holds one camera's detection in a frame while the other camera's detection of the
+same hand lies unassigned: its pair cost was above ``cross_view_gate_px`` (MediaPipe placed a few landmarks
+differently in the two views), or the tracker had given the frame's pairs otherwise. The track then goes on by
+one view, and that frame's views are split between a hand and nothing.
+
+:func:`fill_missing_views` gives such a free detection to the hand when, in that frame,
+
+- its pair with the hand's detection is admissible and costs at most ``fill_gate_px`` (median landmark
+  reprojection error, px);
+- the pair's triangulation lies within ``track_gate_mm`` (growing by ``track_gate_growth_mm`` per frame, up to
+  ``track_gate_max_mm``) of the hand's nearest triangulated frame (median joint distance): the hand is where the
+  pair puts it;
+- it is the cheapest such pair of that hand-frame and of that free detection.
+
+Hands without a triangulated frame (seen by one camera only) are left as they are.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+
+from hands3d.association.pairing import StereoCandidates
+from hands3d.association.params import AssociationParams
+from hands3d.association.tracks import Track, nanmedian_last
+from hands3d.association.views import ViewDetections
+
+log = logging.getLogger(__name__)
+
+__all__ = ["fill_missing_views"]
+
+
+def _rows(view: ViewDetections, frame: np.ndarray, detection: np.ndarray) -> np.ndarray:
+    """(R,) the view's rows of (frame, detection) pairs (both (R,)); rows are sorted by frame then detection."""
+    keys = view.frame.astype(np.int64) * 1024 + view.detection.astype(np.int64)
+    wanted = frame.astype(np.int64) * 1024 + detection.astype(np.int64)
+    return np.searchsorted(keys, wanted)
+
+
+def fill_missing_views(records: list[tuple[int, int, int, int]], groups: Sequence[Sequence[Track]],
+                       views: Sequence[ViewDetections], cand: StereoCandidates, params: AssociationParams
+                       ) -> list[tuple[int, int, int, int]]:
+    """New records (frame, view, detection, group) for the first two views (module docstring).
+
+    records: the association's (frame, view, detection, group) of every assigned detection; groups: the stereo
+    hands (group g < len(groups) is groups[g]; larger groups are one-view hands and are not filled)."""
+    if not records or len(cand.cost) == 0 or params.fill_gate_px <= 0:
+        return []
+    obs = pd.DataFrame(records, columns=["frame", "view", "detection", "group"])
+    obs = obs[obs["view"] < 2]
+    taken = [np.zeros(len(v), dtype=bool) for v in views[:2]]
+    owner = [np.full(len(v), -1, dtype=np.int64) for v in views[:2]]
+    for v in (0, 1):
+        mine = obs[obs["view"] == v]
+        rows = _rows(views[v], mine["frame"].to_numpy(), mine["detection"].to_numpy())
+        taken[v][rows] = True
+        owner[v][rows] = mine["group"].to_numpy()
+    # hand-frames held by one of the two views only
+    held = obs.groupby(["group", "frame"])["view"].nunique()
+    single = set(held[held == 1].index)
+    ok = np.isfinite(cand.cost) & (cand.cost <= params.fill_gate_px)
+    g_a, g_b = owner[0][cand.row_a], owner[1][cand.row_b]
+    from_a = ok & (g_a >= 0) & (g_a < len(groups)) & ~taken[1][cand.row_b]
+    from_b = ok & (g_b >= 0) & (g_b < len(groups)) & ~taken[0][cand.row_a]
+    pick = np.flatnonzero(from_a | from_b)
+    if pick.size == 0:
+        return []
+    group = np.where(from_a[pick], g_a[pick], g_b[pick])
+    frame = cand.frame[pick]
+    keep = np.array([(int(g), int(f)) in single for g, f in zip(group, frame)], dtype=bool)
+    pick, group, frame = pick[keep], group[keep], frame[keep]
+    # the hand's nearest triangulated frame, and the gate at that distance
+    near = np.ones(pick.size, dtype=bool)
+    for g in np.unique(group):
+        at = np.flatnonzero(group == g)
+        stereo_frames = np.concatenate([np.asarray(tr.stereo_frames, dtype=np.int64) for tr in groups[g]])
+        joints = np.concatenate([np.asarray(tr.stereo_joints).reshape(-1, 21, 3) for tr in groups[g]])
+        if stereo_frames.size == 0:
+            near[at] = False
+            continue
+        order = np.argsort(stereo_frames, kind="stable")
+        stereo_frames, joints = stereo_frames[order], joints[order]
+        k = np.clip(np.searchsorted(stereo_frames, frame[at]), 0, stereo_frames.size - 1)
+        k_prev = np.clip(k - 1, 0, stereo_frames.size - 1)
+        closer = np.abs(stereo_frames[k_prev] - frame[at]) < np.abs(stereo_frames[k] - frame[at])
+        k = np.where(closer, k_prev, k)
+        gap = np.abs(stereo_frames[k] - frame[at])
+        gate = np.minimum(params.track_gate_mm + params.track_gate_growth_mm * gap, params.track_gate_max_mm)
+        d = np.linalg.norm(cand.points[pick[at]] - joints[k], axis=-1)
+        near[at] = nanmedian_last(np.where(np.isfinite(d), d, np.nan)) <= gate
+    pick, group, frame = pick[near], group[near], frame[near]
+    if pick.size == 0:
+        return []
+    free_view = np.where(from_a[pick], 1, 0)
+    free_row = np.where(free_view == 1, cand.row_b[pick], cand.row_a[pick])
+    table = pd.DataFrame({"k": pick, "group": group, "frame": frame, "view": free_view, "row": free_row,
+                          "cost": cand.cost[pick]}).sort_values("cost", kind="stable")
+    table = table.drop_duplicates(["group", "frame"]).drop_duplicates(["view", "row"])
+    out = [(int(f), int(v), int(views[v].detection[r]), int(g))
+           for f, v, r, g in zip(table["frame"], table["view"], table["row"], table["group"])]
+    log.info("association: %d hand-frames held by one view got the other view's free detection (pair cost <= %g px)",
+             len(out), params.fill_gate_px)
+    return out
