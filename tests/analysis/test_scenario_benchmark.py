@@ -130,7 +130,7 @@ def test_the_command_on_one_tiny_session(tmp_path, capsys):
     truth = data.evaluation["ground_truth"]
     for key in ("recall", "recall_any_view", "recall_detected", "ghost_rate", "id_switches", "ids_per_gt_hand",
                 "person_accuracy", "side_accuracy", "mpjpe_stereo_mm", "split_pair_fraction", "confusions",
-                "frames_to_recover_max"):
+                "frames_to_recover_max", "pair_frames_to_recover_max"):
         assert whole[key] == pytest.approx(truth[key], nan_ok=True), key
 
 

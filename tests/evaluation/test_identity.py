@@ -45,7 +45,7 @@ def test_perfect_association_has_no_split_and_no_confusion():
     assert metrics["pair_frames"] == 2 * FRAMES
     assert metrics["split_pair_fraction"] == 0.0
     assert metrics["confusions"] == 0
-    assert metrics["frames_to_recover_max"] == 0
+    assert metrics["frames_to_recover_max"] == 0 and metrics["pair_frames_to_recover_max"] == 0
     assert np.isnan(metrics["frames_to_recover_median"])
 
 
@@ -60,7 +60,8 @@ def test_a_view_on_another_track_for_seven_frames_then_back():
     assert metrics["frames_to_recover_median"] == 7.0
     episodes = confusions(pair_frames(view_assignments(oracle, tracks)), view_assignments(oracle, tracks))
     assert episodes.to_dict("records") == [
-        {"person": 0, "side": "Left", "start": 10, "recovered": 17, "frames_to_recover": 7}]
+        {"person": 0, "side": "Left", "start": 10, "recovered": 17, "frames_to_recover": 7,
+         "pair_frames_to_recover": 7}]
 
 
 def test_a_view_without_hand_id_is_a_split_and_both_without_is_none():
@@ -92,6 +93,7 @@ def test_both_views_on_the_other_hand_is_wrong_not_split_and_misses_inside_do_no
     assert metrics["confused_pair_fraction"] == pytest.approx(3 / (2 * FRAMES))
     assert metrics["confusions"] == 1  # frames 10-14: one confusion, recovered at 15
     assert metrics["frames_to_recover_max"] == 5
+    assert metrics["pair_frames_to_recover_max"] == 5  # the missed frames 13-14 are pair frames: they count
 
 
 def test_a_confusion_that_never_recovers_counts_to_the_end_of_the_hands_visibility():
@@ -102,6 +104,7 @@ def test_a_confusion_that_never_recovers_counts_to_the_end_of_the_hands_visibili
     # split at 25 and 26; 27-29 seen by FC1 only (no pair frame), last seen at 29
     assert metrics["confusions"] == 1 and metrics["unrecovered_confusions"] == 1
     assert metrics["frames_to_recover_max"] == 29 + 1 - 25
+    assert metrics["pair_frames_to_recover_max"] == 2  # frames 27-29 had one view: nothing to pair
     assert metrics["pair_frames"] == 2 * FRAMES - 3
 
 

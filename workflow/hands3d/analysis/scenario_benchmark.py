@@ -66,6 +66,7 @@ METRICS: tuple[tuple[str, str, bool], ...] = (
     ("split_pair_fraction", "split_pair_fraction", False),
     ("confusions", "confusions", False),
     ("frames_to_recover_max", "frames_to_recover_max", False),
+    ("pair_frames_to_recover_max", "pair_frames_to_recover_max", False),
     ("mpjpe_stereo_mm", "mpjpe_stereo_mm", False),
     ("mpjpe_mono_mm", "mpjpe_mono_mm", False),
 )

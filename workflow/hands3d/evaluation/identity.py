@@ -16,10 +16,14 @@ A *confusion* starts at a pair frame that is split or wrong when the hand's prev
 its first); it lasts until the hand's next correct pair frame, the *recovery*. frames_to_recover = recovery frame
 - start frame (frames of the video, whatever happens in between); a confusion that never recovers counts until
 the end of the hand's visibility: last frame the hand is detected in any view + 1 - start.
+pair_frames_to_recover counts only the hand's pair frames from the start up to the recovery (up to the end when it
+never recovers): the frames in which both views could have been paired. A hand seen by one camera only for 100
+frames after a single split frame has frames_to_recover >= 101 but pair_frames_to_recover 1.
 
 Metrics (README, "Ground-truth metrics"): split_pair_fraction = split pair frames / pair frames;
 confused_pair_fraction = split or wrong pair frames / pair frames; confusions, unrecovered_confusions,
-frames_to_recover_max (0 without confusions) and frames_to_recover_median (NaN without).
+frames_to_recover_max (0 without confusions), frames_to_recover_median (NaN without) and
+pair_frames_to_recover_max (0 without).
 """
 
 from __future__ import annotations
@@ -102,8 +106,12 @@ def confusions(pairs: pd.DataFrame, assignments: pd.DataFrame) -> pd.DataFrame:
         recovered = np.where(ends < correct_at.size, frame[correct_at[np.minimum(ends, correct_at.size - 1)]]
                              if correct_at.size else -1, -1)
         frames = np.where(recovered >= 0, recovered - frame[starts], int(last_seen[(person, side)]) + 1 - frame[starts])
-        rows += [(int(person), str(side), int(f), int(r), int(n)) for f, r, n in zip(frame[starts], recovered, frames)]
-    return pd.DataFrame(rows, columns=["person", "side", "start", "recovered", "frames_to_recover"])
+        stop = np.where(recovered >= 0, np.searchsorted(frame, recovered), frame.size)
+        pair_count = stop - starts  # the hand's pair frames from the start up to the recovery
+        rows += [(int(person), str(side), int(f), int(r), int(n), int(k))
+                 for f, r, n, k in zip(frame[starts], recovered, frames, pair_count)]
+    return pd.DataFrame(rows, columns=["person", "side", "start", "recovered", "frames_to_recover",
+                                       "pair_frames_to_recover"])
 
 
 def pairing_summary(pairs: pd.DataFrame, episodes: pd.DataFrame) -> dict[str, Any]:
@@ -118,6 +126,7 @@ def pairing_summary(pairs: pd.DataFrame, episodes: pd.DataFrame) -> dict[str, An
         "unrecovered_confusions": int((episodes["recovered"] < 0).sum()),
         "frames_to_recover_max": int(recover.max()) if recover.size else 0,
         "frames_to_recover_median": float(np.median(recover)) if recover.size else float("nan"),
+        "pair_frames_to_recover_max": int(episodes["pair_frames_to_recover"].max()) if recover.size else 0,
     }
 
 

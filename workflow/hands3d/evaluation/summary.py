@@ -22,7 +22,7 @@ SUMMARY_COLUMNS = [
     "recall_any_view", "recall_detected", "mpjpe_stereo_mm", "mpjpe_mono_mm", "median_hand_error_mono_mm",
     "mpjpe_interpolated_mm", "jitter_mm_per_frame2", "bone_length_cv_max",
     "mpjpe_stereo_unsmoothed_mm", "jitter_unsmoothed_mm_per_frame2",
-    "split_pair_fraction", "confusions", "frames_to_recover_max",
+    "split_pair_fraction", "confusions", "frames_to_recover_max", "pair_frames_to_recover_max",
 ]
 
 
