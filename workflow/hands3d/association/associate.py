@@ -48,10 +48,10 @@ Method, per frame ``t``:
    Ghosts (both checks off by default): a hand whose stereo pairs' two views disagree in MediaPipe's world
    landmarks (median bone-direction dot product below ``ghost_min_world_agreement``), or whose pairs reproject
    ``ghost_cost_ratio`` times worse (median) than the session's, is taken for two hands each seen by one camera;
-   it is dropped and its detections left to step 7.
+   it is dropped and its detections left to step 8.
    One-view detections more than ``one_view_release_frames`` frames from every triangulated frame of their hand
-   (:func:`hands3d.association.tracks.release_unverified`) are taken off it and left to step 7: only the image
-   motion tied them to the hand, and a track followed by one camera alone may pass onto another hand; step 7
+   (:func:`hands3d.association.tracks.release_unverified`) are taken off it and left to step 8: only the image
+   motion tied them to the hand, and a track followed by one camera alone may pass onto another hand; step 8
    joins them back when their person and side are the hand's.
 5. Side per track (:mod:`hands3d.geometry.handedness`): each triangulated frame votes with its 3D chirality
    (``side_evidence_scale`` gives a full vote), with weight ``mixed_label_side_weight`` when the two views'
@@ -62,21 +62,19 @@ Method, per frame ``t``:
    direction) of one person's hands clusters far from the other's. Tracks are split in two along the
    principal axis of all anchors (1D two-means, weighted by frames). Person 0 is the person whose hands
    (median wrist over the session) are nearer to camera 1's centre. Two persons are assumed. With
-   ``persons_together``, once the one-view hands of step 7 are known, the persons of all hands, stereo and
+   ``persons_together``, once the one-view hands of step 8 are known, the persons of all hands, stereo and
    one-view, are decided again at once (:func:`hands3d.association.identity.persons_together`): of all splits into
    two persons, the one whose anchors spread least, with a price (``crowd_mm``) on every frame where a person
    would hold three hands (or two confident ones of one side).
-
-hand_id is numbered 0..n-1 in order of first appearance (frame, then camera order, then detection).
-7. Hands seen by one camera only (``one_view_tracks``, :mod:`hands3d.association.one_view`): the detections
+7. Views filled in (``fill_gate_px``, :mod:`hands3d.association.fill_views`): a frame where a hand holds one
+   camera's detection and the other camera's detection of it lies free (its pair cost was above
+   ``cross_view_gate_px``, or it was released) gets that detection when the pair costs at most ``fill_gate_px`` and
+   triangulates within the track gate of the hand's nearest triangulated frame.
+8. Hands seen by one camera only (``one_view_tracks``, :mod:`hands3d.association.one_view`): the detections
    no track took, linked per camera over time; a tracklet of ``one_view_min_frames`` or more is a hand of its
    own, its person from its size-estimated forearm anchor, its side the other one of its person's stereo hand.
 
-8. Views filled in (``fill_gate_px``, :mod:`hands3d.association.fill_views`): a frame where a hand holds one
-   camera's detection and the other camera's detection of it lies free (its pair cost was above
-   ``cross_view_gate_px``) gets that detection when the pair costs at most ``fill_gate_px`` and triangulates within
-   the track gate of the hand's nearest triangulated frame.
-
+hand_id is numbered 0..n-1 in order of first appearance (frame, then camera order, then detection).
 Only the first two cameras form pairs.
 """
 
@@ -208,6 +206,10 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
         for tr in group:
             for frame, c, row in tr.observations:
                 records.append((frame, c, int(views[c].detection[row]), g))
+    filled = fill_missing_views(records, groups, views, candidates, params)
+    for frame, c, detection, _ in filled:
+        tracker.used[c][views[c].rows_at(frame)[views[c].detection[views[c].rows_at(frame)] == detection]] = True
+    records += filled
     if params.one_view_tracks:
         hands = one_view_hands(views, tracker.used, groups, persons, sides, scores, cameras, params)
         if params.persons_together:
@@ -222,8 +224,6 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
         if hands:
             log.info("association: %d one-view hands, %d of them joined to a hand of the same person and side",
                      len(hands), sum(g != n_stereo + k for k, g in enumerate(owners)))
-    filled = fill_missing_views(records, groups, views, candidates, params)
-    records += filled
     if not records:
         return empty_tracks()
     obs = pd.DataFrame(records, columns=["frame", "view", "detection", "group"])
