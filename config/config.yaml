@@ -166,12 +166,12 @@ association:
   ghost_cost_ratio: 0.0    # > 0: a hand whose pairs' median reprojection error is this many times the session's
                            # is taken for two one-view hands paired by accident and dropped; 0 (default): never
                            # (at 2.0 it removes ghosts but also true hands: README, "Scenario benchmark")
-  ghost_min_world_agreement: null    # > -1: a hand whose two views' MediaPipe world landmarks agree less (median over
-                                     # its pairs of the bones' direction dot product; one hand's views: 0.8, two
-                                     # hands': 0) is a ghost of two one-view hands and dropped; null (default): never
-                                     # (at 0.35 it removed every ghost of 24 development sessions and nothing else,
-                                     # but dropped true hands in 5 of 60 reporting sessions: README "Scenario
-                                     # benchmark")
+  ghost_min_world_agreement: 0.4    # a hand whose two views' MediaPipe world landmarks agree less (median over its
+                                    # pairs of the bones' direction dot product; one hand's views: 0.8, two
+                                    # hands': 0) ...
+  ghost_min_mixed_labels: 0.55    # ... and more than this fraction of whose pairs have views with differing
+                                  # MediaPipe labels is a ghost of two one-view hands and dropped (null: the world
+                                  # check alone, which also drops true hands; ghost_min_world_agreement null: never)
   fill_gate_px: 25.0    # a hand-frame held by one view gets the other view's free detection when their pair costs
                         # at most this (px) and triangulates near the hand's 3D track (0: never)
   one_view_tracks: true    # detections no stereo track took, linked per camera: hands seen by one camera only,

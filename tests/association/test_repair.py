@@ -203,3 +203,32 @@ def test_a_ghost_whose_views_disagree_in_world_landmarks_is_dropped():
     assert not kept["0/Right"] & kept["1/Left"]  # A and B never share a hand ...
     assert len(kept["0/Right"]) == len(kept["1/Left"]) == 1  # ... each is a one-view hand of its own
     assert formed["0/Left"] == kept["0/Left"] and formed["1/Right"] == kept["1/Right"]  # the true hands stay
+
+
+def test_a_true_hand_whose_views_disagree_in_world_landmarks_but_not_in_labels_is_kept():
+    from fixtures import mediapipe_world
+
+    hands, landmarks, truth = _ghost_with_world()
+    table = landmarks[CAMERAS[1].name]
+    for _, row in truth[(truth["key"] == "0/Left") & (truth["camera"] == CAMERAS[1].name)].iterrows():
+        joints = hands["0/Left"][row["frame"]]  # camera 2's MediaPipe fits it pointing the other way
+        turned = hand_pose("Left", joints[0], np.array([-1.0, 0.0, -0.2]), 0.4)
+        at = (table["frame"] == row["frame"]) & (table["detection"] == row["detection"])
+        table.loc[at, ["wx", "wy", "wz"]] = mediapipe_world(turned + joints.mean(0) - turned.mean(0), CAMERAS[1])
+    views, cand, labels = _truth_labels(landmarks, truth, list(hands))
+    keys = list(hands)
+    own = (labels[0][cand.row_a] == keys.index("0/Left")) & (labels[1][cand.row_b] == keys.index("0/Left"))
+    own &= np.isfinite(cand.cost)
+    assert own.sum() >= 50 and np.median(world_agreement(views, cand.row_a[own], cand.row_b[own])) < 0.4
+    assert not (views[0].label[cand.row_a[own]] * views[1].label[cand.row_b[own]] < 0).any()  # labels agree
+
+    def run(params):
+        merged = truth.merge(associate(landmarks, CAMERAS, params), on=["frame", "camera", "detection"])
+        return {k: set(merged.loc[merged["key"] == k, "hand_id"]) for k in hands}, merged
+
+    world_only, merged = run(replace(PARAMS, ghost_min_world_agreement=0.4, ghost_min_mixed_labels=None))
+    cameras_of_left = merged[merged["key"] == "0/Left"].groupby("hand_id")["camera"].nunique()
+    assert len(world_only["0/Left"]) == 2 and (cameras_of_left == 1).all()  # the failure: dropped as a ghost
+    both, _ = run(PARAMS)  # the default: world landmarks and labels must both disagree
+    assert len(both["0/Left"]) == 1  # the true hand stays one stereo hand ...
+    assert not both["0/Right"] & both["1/Left"]  # ... and the ghost (a right and a left hand) is still dropped

@@ -51,8 +51,12 @@ class AssociationParams(Settings, section="association"):
     repair_min_frames: int = 3  # clear pairs a split run needs to be repaired
     ghost_cost_ratio: float = 0.0  # > 0: a hand whose pairs' median error exceeds this times the session's is a
     # ghost and dropped (off by default: at 2 it also drops true hands, README "Scenario benchmark")
-    ghost_min_world_agreement: float | None = None  # a hand whose two views' MediaPipe world landmarks agree less
+    ghost_min_world_agreement: float | None = 0.4  # a hand whose two views' MediaPipe world landmarks agree less
     # (median bone-direction dot product of its pairs) is a ghost of two hands and dropped; None: never
+    ghost_min_mixed_labels: float | None = 0.55  # with the world check: a ghost only if also more than this fraction
+    # of its pairs have views whose MediaPipe labels differ; None: the world check alone (which also drops true
+    # hands: on seeds 1-24 and 1000-1029, 10 ghosts and 141 true hands, world < 0.4 and labels differing in > 55 %
+    # of pairs held 6 ghosts and no true hand)
     fill_gate_px: float = 25.0  # a hand-frame held by one view gets the other view's free detection when their pair
     # costs at most this and triangulates near the hand (0: never)
     one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own

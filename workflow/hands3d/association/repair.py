@@ -276,7 +276,8 @@ def world_agreement(views: list[ViewDetections], row_a: np.ndarray, row_b: np.nd
 
 
 def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: StereoCandidates, ratio: float,
-                min_agreement: float | None = None) -> tuple[list[int], np.ndarray]:
+                min_agreement: float | None = None, min_mixed_labels: float | None = None
+                ) -> tuple[list[int], np.ndarray]:
     """Hands whose stereo pairs reproject `ratio` times worse than the session's pairs: two hands, each seen by
     one camera, whose views happen to triangulate into a plausible hand (a hand never seen by both cameras pairs
     with another such hand more easily than with nothing).
@@ -284,7 +285,9 @@ def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: St
     A hand's pairs are the frames where it holds a detection of views 0 and 1 that form an admissible pair; its
     cost is their median reprojection error (px); the session's is the median over every hand's pairs.
     With `min_agreement`, a hand whose pairs' median :func:`world_agreement` is below it is a ghost too: its two
-    views are two differently posed hands.
+    views are two differently posed hands; with `min_mixed_labels` as well, only when also more than that fraction
+    of its pairs have views whose MediaPipe labels differ (the two hands of a ghost are often a left and a right
+    one; a true hand's views may disagree in world landmarks, or in labels, but seldom in both).
     Returns (the ghost groups' indices, (G,) each group's median pair cost, NaN without pairs)."""
     labels = group_labels(groups, views)
     pairs = np.flatnonzero(_agreed(labels[0], labels[1], cand))
@@ -299,9 +302,11 @@ def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: St
         ghosts |= {g for g in range(len(groups)) if medians[g] > ratio * reference}
     if min_agreement is not None:
         agreement = world_agreement(views, cand.row_a[pairs], cand.row_b[pairs])  # the hands' own pairs only
+        mixed = views[0].label[cand.row_a[pairs]] * views[1].label[cand.row_b[pairs]] < 0
         for g in range(len(groups)):
             mine = agreement[(owner == g) & np.isfinite(agreement)]
-            if mine.size and np.median(mine) < min_agreement:
+            labels_differ = min_mixed_labels is None or float(mixed[owner == g].mean()) > min_mixed_labels
+            if mine.size and np.median(mine) < min_agreement and labels_differ:
                 ghosts.add(g)
     return sorted(ghosts), medians
 
@@ -312,7 +317,8 @@ def drop_ghost_hands(groups: list[list[Track]], views: list[ViewDetections], can
     the one-view hands (`used` is updated)."""
     if (params.ghost_cost_ratio <= 0 and params.ghost_min_world_agreement is None) or not groups:
         return groups
-    ghosts, medians = ghost_hands(groups, views, cand, params.ghost_cost_ratio, params.ghost_min_world_agreement)
+    ghosts, medians = ghost_hands(groups, views, cand, params.ghost_cost_ratio, params.ghost_min_world_agreement,
+                                  params.ghost_min_mixed_labels)
     if not ghosts:
         return groups
     for g in ghosts:
