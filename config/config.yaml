@@ -173,7 +173,10 @@ association:
                                   # MediaPipe labels is a ghost of two one-view hands and dropped (null: the world
                                   # check alone, which also drops true hands; ghost_min_world_agreement null: never)
   fill_gate_px: 25.0    # a hand-frame held by one view gets the other view's free detection when their pair costs
-                        # at most this (px) and triangulates near the hand's 3D track (0: never)
+                        # at most this (px) and triangulates near the hand's 3D track (0: never) ...
+  fill_min_world_agreement: 0.2    # ... unless its two views' MediaPipe world landmarks agree less than this and
+                                   # their labels differ (null: no such condition; development seeds: hand-frames
+                                   # matching no true hand +26 without it, +3 with it; matching one +101, +91)
   one_view_tracks: true    # detections no stereo track took, linked per camera: hands seen by one camera only,
                            # with a person and a side (their 3D needs mono.from_size)
   one_view_release_frames: 15    # a stereo hand's one-view detections further than this from all its triangulated

@@ -19,10 +19,10 @@ N = 60
 NOISY = slice(20, 40)
 
 
-def _noisy_in_camera_2(noise_px: float = 45.0, seed: int = 2):
+def _noisy_in_camera_2(noise_px: float = 45.0, seed: int = 2, world: bool = False):
     """Four hands in stereo; camera 2's landmarks of person 0's right hand get `noise_px` of extra noise in frames
     20-39, so that the pair of its two views costs about as much as cross_view_gate_px."""
-    landmarks, truth = render_detections(scene(N, seed=seed), seed=seed)
+    landmarks, truth = render_detections(scene(N, seed=seed), seed=seed, world=world)
     table = landmarks[CAMERAS[1].name]
     mine = truth[(truth["camera"] == CAMERAS[1].name) & (truth["key"] == "0/Right")
                  & truth["frame"].between(NOISY.start, NOISY.stop - 1)]
@@ -89,3 +89,25 @@ def test_a_free_detection_that_pairs_cheaply_but_puts_the_hand_elsewhere_is_not_
     near = replace(params, track_gate_mm=400.0, track_gate_max_mm=400.0)
     filled = fill_missing_views(records, [[track]], views, cand, near)  # with a gate that lets it in, it would be
     assert len(filled) == lure.sum() and {v for _, v, _, _ in filled} == {1}
+
+
+def test_a_free_detection_that_looks_like_another_hand_in_world_landmarks_and_label_is_not_taken():
+    from fixtures import hand_pose, mediapipe_world
+
+    landmarks, truth = _noisy_in_camera_2(world=True)
+    table = landmarks[CAMERAS[1].name]
+    mine = truth[(truth["camera"] == CAMERAS[1].name) & (truth["key"] == "0/Right")
+                 & truth["frame"].between(NOISY.start, NOISY.stop - 1)]
+    turned = mediapipe_world(hand_pose("Left", np.zeros(3), np.array([-1.0, 0.0, -0.2]), 0.4), CAMERAS[1])
+    for _, row in mine.iterrows():  # camera 2 took it for a left hand pointing the other way
+        at = (table["frame"] == row["frame"]) & (table["detection"] == row["detection"])
+        table.loc[at, ["wx", "wy", "wz"]] = turned
+        table.loc[at, "handedness"] = "Left"
+
+    def unassigned(params):
+        m = associate(landmarks, CAMERAS, params).merge(truth, on=["frame", "camera", "detection"], how="right")
+        noisy = m[(m["key"] == "0/Right") & m["frame"].between(20, 39)]
+        return int(noisy["hand_id"].isna().sum())
+
+    assert unassigned(replace(AssociationParams(), fill_min_world_agreement=None)) == 0  # filled without the check
+    assert unassigned(AssociationParams()) >= 6  # world landmarks and label both say another hand: left free

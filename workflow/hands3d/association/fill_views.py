@@ -12,6 +12,8 @@ one view, and that frame's views are split between a hand and nothing.
 - the pair's triangulation lies within ``track_gate_mm`` (growing by ``track_gate_growth_mm`` per frame, up to
   ``track_gate_max_mm``) of the hand's nearest triangulated frame (median joint distance): the hand is where the
   pair puts it;
+- its two views do not look like two different hands: MediaPipe's world landmarks agreeing less than
+  ``fill_min_world_agreement`` (:func:`hands3d.association.repair.world_agreement`) and labels differing, both;
 - it is the cheapest such pair of that hand-frame and of that free detection.
 
 It runs before the hands seen by one camera only are linked (:mod:`hands3d.association.one_view`): a detection
@@ -30,6 +32,7 @@ import pandas as pd
 
 from hands3d.association.pairing import StereoCandidates
 from hands3d.association.params import AssociationParams
+from hands3d.association.repair import world_agreement
 from hands3d.association.tracks import Track, nanmedian_last
 from hands3d.association.views import ViewDetections
 
@@ -97,6 +100,11 @@ def fill_missing_views(records: list[tuple[int, int, int, int]], groups: Sequenc
         d = np.linalg.norm(cand.points[pick[at]] - joints[k], axis=-1)
         near[at] = nanmedian_last(np.where(np.isfinite(d), d, np.nan)) <= gate
     pick, group, frame = pick[near], group[near], frame[near]
+    if params.fill_min_world_agreement is not None and pick.size:
+        agreement = world_agreement(list(views[:2]), cand.row_a[pick], cand.row_b[pick])
+        mixed = views[0].label[cand.row_a[pick]] * views[1].label[cand.row_b[pick]] < 0
+        alike = ~((agreement < params.fill_min_world_agreement) & mixed)  # NaN world landmarks: nothing against
+        pick, group, frame = pick[alike], group[alike], frame[alike]
     if pick.size == 0:
         return []
     free_view = np.where(from_a[pick], 1, 0)

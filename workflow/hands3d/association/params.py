@@ -59,6 +59,8 @@ class AssociationParams(Settings, section="association"):
     # of pairs held 6 ghosts and no true hand)
     fill_gate_px: float = 25.0  # a hand-frame held by one view gets the other view's free detection when their pair
     # costs at most this and triangulates near the hand (0: never)
+    fill_min_world_agreement: float | None = 0.2  # ... unless its two views' MediaPipe world landmarks agree less
+    # than this and their labels differ (two hands, not one; None: no such condition)
     one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own
     one_view_release_frames: int = 15  # a stereo hand's one-view detections further than this many frames from its
     # triangulated frames are released to the one-view hands (0: never)
