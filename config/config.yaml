@@ -184,6 +184,8 @@ association:
                                  # camera alone may pass onto another hand); same_hands joins them back when their
                                  # person and side are the hand's; 0: never
   one_view_min_frames: 25    # detections such a hand needs
+  one_view_person_sizes: true    # a one-view hand's person: placed with each person's hand size (from their stereo
+                                 # hands) in turn, the nearer person wins; false: one size for everyone
   one_view_person_change_evidence: 5.0    # a one-view hand whose size-placed forearm anchors vote this many frames
                                           # for one person, then as many for the other, is cut there (0: never)
   # person and side

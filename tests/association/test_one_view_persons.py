@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from hands3d.association.associate import AssociationParams, associate
-from hands3d.association.one_view import OneViewHand, person_votes, split_person_changes
+from hands3d.association.one_view import OneViewHand, person_votes, place_by_person, split_person_changes
 from hands3d.association.pairing import stereo_candidates
 from hands3d.association.views import load_views
 
@@ -123,3 +123,25 @@ def test_a_one_view_hand_continued_by_the_partners_hand_is_cut_and_each_part_get
     assert set(left["hand_id"]).isdisjoint(right["hand_id"])
     assert len(left) >= 45 and len(right) >= 0.6 * (110 - 53)  # each keeps most of its detections
     assert (left["person"] == person["0/Right"]).all() and (right["person"] == person["1/Left"]).all()
+
+
+def test_a_one_view_hand_is_placed_with_its_persons_hand_size():
+    """Person 0's left hand at half the template's size, seen by camera 2 (which looks along the table from behind
+    person 0); MediaPipe's world landmarks at the template's size (it does not know the true size)."""
+    n = 20
+    hand = scene(n, seed=6)["0/Left"]
+    hand = hand[:, :1] + 0.5 * (hand - hand[:, :1])
+    landmarks, _ = render_detections({"0/Left": hand}, seed=6, world=True, noise_px=0.0)
+    table = landmarks[CAMERAS[1].name]
+    table[["wx", "wy", "wz"]] = table[["wx", "wy", "wz"]].to_numpy() * 2.0
+    view = load_views(landmarks, CAMERAS)[1]
+    centre = {0: np.array([-530.0, 50.0, 1300.0]), 1: np.array([530.0, 50.0, 1300.0])}
+    one = OneViewHand(1, np.arange(len(view)))
+    place_by_person(one, view, centre, {0: 0.5, 1: 1.3}, 250.0)
+    assert one.person == 0  # with person 0's size it lies at person 0's place ...
+    error = np.linalg.norm(one.wrists - hand[view.frame, 0], axis=1)
+    assert error.max() < 1.0  # ... exactly where it is (no landmark noise)
+    same = OneViewHand(1, np.arange(len(view)))
+    place_by_person(same, view, centre, {0: 1.3, 1: 1.3}, 250.0)
+    assert same.person == 1  # the failure: placed with one size for everyone, it lands on person 1's side
+    assert np.median(np.linalg.norm(same.wrists - hand[view.frame, 0], axis=1)) > 500.0

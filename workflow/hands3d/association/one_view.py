@@ -17,8 +17,10 @@ camera, into one-view tracklets:
 Each kept tracklet is one hand. Its position in 3D is estimated from its size
 (:func:`hands3d.geometry.size_depth.place_shape` with MediaPipe's metric world landmarks, rescaled by how much
 larger the session's stereo hands are than MediaPipe's world landmarks of them), so that it gets a person like the
-stereo hands (here the person whose stereo hands' forearm anchors are nearest to its own; with ``persons_together``
-the association then decides the persons of all hands at once,
+stereo hands (here the person whose stereo hands' forearm anchors are nearest to its own; with
+``one_view_person_sizes``, the hand is placed with each person's own hand size in turn, :func:`place_by_person`:
+children's and adults' hands differ by half, and one size for everyone puts a child's hand twice as far; with
+``persons_together`` the association then decides the persons of all hands at once,
 :func:`hands3d.association.identity.persons_together`, and the sides again). Its side: if that person has a stereo
 hand over most of its frames and that hand's side is confident, the other side (one person, one left and one right
 hand); otherwise MediaPipe's labels, weighted by their scores.
@@ -113,6 +115,44 @@ def size_scale(world_mm: np.ndarray, stereo_joints: Sequence[np.ndarray]) -> flo
     return float(st / mp) if np.isfinite(st) and np.isfinite(mp) and mp > 0 else 1.0
 
 
+def person_scales(groups: Sequence[Sequence[Track]], persons: Sequence[int], views: Sequence[ViewDetections]
+                  ) -> dict[int, float]:
+    """person -> how much larger that person's stereo hands are than MediaPipe's world landmarks of them (ratio of
+    the median palm link lengths; persons without stereo hands or world landmarks are left out)."""
+    out: dict[int, float] = {}
+    for p in sorted(set(persons)):
+        joints = [np.asarray(tr.stereo_joints).reshape(-1, 21, 3) for g, q in zip(groups, persons) if q == p
+                  for tr in g if tr.n_stereo]
+        world = [views[c].world[row] for g, q in zip(groups, persons) if q == p for tr in g
+                 for _, c, row in tr.observations if views[c].world is not None]
+        if not joints or not world:
+            continue
+        st = np.nanmedian(link_lengths(np.concatenate(joints), PALM_LINKS))
+        mp = np.nanmedian(link_lengths(np.asarray(world) * 1000.0, PALM_LINKS))
+        if np.isfinite(st) and np.isfinite(mp) and mp > 0:
+            out[p] = float(st / mp)
+    return out
+
+
+def place_by_person(hand: OneViewHand, view: ViewDetections, centre: dict[int, np.ndarray], scales: dict[int, float],
+                    forearm_mm: float) -> None:
+    """The person of a one-view hand tried as each person in turn: placed with that person's hand size
+    (`scales`, :func:`person_scales`), the hand's median forearm anchor lies at some distance from that person's
+    centre (median forearm anchor of their stereo hands); the nearest wins, and the hand keeps the wrists and
+    anchors that person's size gives it (updated in place)."""
+    best = None
+    for p in centre:
+        wrists, anchors = estimate_positions(view, hand.rows, view.world[hand.rows] * 1000.0, scales[p], forearm_mm)
+        finite = anchors[np.isfinite(anchors).all(axis=1)]
+        if not len(finite):
+            continue
+        distance = float(np.linalg.norm(np.median(finite, axis=0) - centre[p]))
+        if best is None or distance < best[0]:
+            best = (distance, p, wrists, anchors)
+    if best is not None:
+        _, hand.person, hand.wrists, hand.anchors = best
+
+
 def estimate_positions(view: ViewDetections, rows: np.ndarray, world_mm: np.ndarray, scale: float,
                        forearm_mm: float) -> tuple[np.ndarray, np.ndarray]:
     """Per detection, the hand's wrist and forearm anchor in 3D from its size (world, mm).
@@ -167,7 +207,11 @@ def one_view_hands(views: list[ViewDetections], used: list[np.ndarray], groups: 
     if not hands:
         return []
     finite = [a[np.isfinite(a).all(axis=1)] for a in (h.anchors for h in hands)]
-    if centre:
+    scales = person_scales(groups, persons, views) if params.one_view_person_sizes else {}
+    if centre and len(scales) >= 2 and set(scales) >= set(centre):
+        for h in hands:
+            place_by_person(h, views[h.view], centre, scales, params.forearm_mm)
+    elif centre:
         for h, a in zip(hands, finite):
             if len(a):
                 here = np.median(a, axis=0)
