@@ -184,6 +184,9 @@ association:
                                  # camera alone may pass onto another hand); same_hands joins them back when their
                                  # person and side are the hand's; 0: never
   one_view_min_frames: 25    # detections such a hand needs
+  one_view_label_agreement: 0.9    # a one-view hand whose MediaPipe labels agree this much (score-weighted) counts
+                                   # as confidently of that side when all hands' persons are decided together
+                                   # (a person never holds two such hands of one side at once); null: never
   one_view_person_sizes: true    # a one-view hand's person: placed with each person's hand size (from their stereo
                                  # hands) in turn, the nearer person wins; false: one size for everyone
   one_view_person_change_evidence: 5.0    # a one-view hand whose size-placed forearm anchors vote this many frames

@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from hands3d.association.associate import AssociationParams, associate
-from hands3d.association.one_view import OneViewHand, person_votes, place_by_person, split_person_changes
+from hands3d.association.one_view import OneViewHand, label_side, person_votes, place_by_person, split_person_changes
 from hands3d.association.pairing import stereo_candidates
 from hands3d.association.views import load_views
 
@@ -145,3 +145,17 @@ def test_a_one_view_hand_is_placed_with_its_persons_hand_size():
     place_by_person(same, view, centre, {0: 1.3, 1: 1.3}, 250.0)
     assert same.person == 1  # the failure: placed with one size for everyone, it lands on person 1's side
     assert np.median(np.linalg.norm(same.wrists - hand[view.frame, 0], axis=1)) > 500.0
+
+
+def test_a_one_view_hands_labels_give_a_confident_side_only_when_they_mostly_agree():
+    landmarks, _ = render_detections({"0/Left": scene(20, seed=2)["0/Left"]}, seed=2, labels="true")
+    view = load_views(landmarks, CAMERAS)[0]
+    rows = np.arange(len(view))
+    assert (view.label == -1).all()
+    assert label_side(view, rows, 0.9) == -1.0  # every label says left
+    assert label_side(view, rows, None) == 0.0  # off
+    flipped = replace(view, label=np.where(rows < 6, 1, -1))  # 6 of 20 say right: about 70 % left
+    share = view.score[6:].sum() / view.score.sum()
+    assert label_side(flipped, rows, 0.9) == 0.0 and label_side(flipped, rows, share - 1e-9) == -1.0
+    unknown = replace(view, label=np.zeros_like(view.label))
+    assert label_side(unknown, rows, 0.9) == 0.0  # no label, no side

@@ -168,6 +168,7 @@ properties:
       one_view_tracks: {type: boolean, default: true}
       one_view_release_frames: {type: integer, minimum: 0, default: 15}
       one_view_min_frames: {type: integer, minimum: 1, default: 25}
+      one_view_label_agreement: {type: [number, "null"], minimum: 0.5, maximum: 1, default: 0.9}
       one_view_person_sizes: {type: boolean, default: true}
       one_view_person_change_evidence: {type: number, minimum: 0, default: 5.0}
       forearm_mm: {type: number, minimum: 0, default: 250.0}

@@ -89,7 +89,7 @@ import pandas as pd
 
 from hands3d.association.fill_views import fill_missing_views
 from hands3d.association.identity import forearm_anchors, persons_of_hands, persons_together, side_score
-from hands3d.association.one_view import OneViewHand, one_view_hands, one_view_side, same_hands
+from hands3d.association.one_view import OneViewHand, label_side, one_view_hands, one_view_side, same_hands
 from hands3d.association.pairing import stereo_candidates
 from hands3d.association.params import AssociationParams
 from hands3d.association.repair import drop_ghost_hands, repair_groups
@@ -127,7 +127,7 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     for k, f in enumerate(frames):
         presence[k, f] = True
     confident = np.array([np.sign(s) if abs(s) >= params.side_min_evidence else 0.0 for s in scores]
-                         + [0.0] * len(hands))
+                         + [label_side(views[h.view], h.rows, params.one_view_label_agreement) for h in hands])
     initial = persons + [h.person for h in hands]
     new = persons_together(anchors, presence, confident, wrists, cameras, initial, params.crowd_mm,
                            np.r_[np.ones(len(groups), bool), np.zeros(len(hands), bool)], params.max_person_span_mm)

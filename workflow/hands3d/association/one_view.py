@@ -264,6 +264,24 @@ def split_person_changes(hands: list[OneViewHand], centre: dict[int, np.ndarray]
     return out
 
 
+def label_side(view: ViewDetections, rows: np.ndarray, min_agreement: float | None) -> float:
+    """+1 / -1 when the MediaPipe labels of a one-view hand's detections (`rows` of `view`) say right / left in at
+    least `min_agreement` of their score-weighted votes, else 0 (also when `min_agreement` is None).
+
+    The persons of all hands are decided together with such a side as confident
+    (:func:`hands3d.association.identity.persons_together`: a person never holds two confident hands of one side
+    at once). A stereo hand's side comes from its 3D chirality; a one-view hand has only its labels, which for
+    one hand over a whole session rarely agree this much unless they are right."""
+    if min_agreement is None or rows.size == 0:
+        return 0.0
+    weights = view.score[rows] * (view.label[rows] != 0)
+    total = float(weights.sum())
+    if total <= 0:
+        return 0.0
+    right = float(np.sum(weights * (view.label[rows] > 0))) / total
+    return 1.0 if right >= min_agreement else -1.0 if 1.0 - right >= min_agreement else 0.0
+
+
 def one_view_side(hand: OneViewHand, view: ViewDetections, groups: list[list[Track]], persons: list[int],
                   sides: list[str], side_scores: list[float], params: AssociationParams) -> str:
     """The other side of the person's confident stereo hand over most of its frames, else MediaPipe's labels."""

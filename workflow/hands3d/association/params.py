@@ -65,6 +65,8 @@ class AssociationParams(Settings, section="association"):
     one_view_release_frames: int = 15  # a stereo hand's one-view detections further than this many frames from its
     # triangulated frames are released to the one-view hands (0: never)
     one_view_min_frames: int = 25  # detections such a one-view hand needs
+    one_view_label_agreement: float | None = 0.9  # a one-view hand whose MediaPipe labels agree this much counts
+    # as confidently of that side when the persons of all hands are decided together (None: never)
     one_view_person_sizes: bool = True  # a one-view hand's person: placed with each person's hand size in turn
     one_view_person_change_evidence: float = 5.0  # a one-view hand whose size-placed anchors vote this many frames
     # for one person, then as many for the other, is cut there (0: never)
