@@ -45,10 +45,11 @@ Method, per frame ``t``:
    run of clear stereo pairs (each detection's unique best pair) whose two views sit on two different tracks,
    one of which holds an incompatible detection in the other view, is given the one track its 3D positions
    continue; the conflict penalty of step 1 cannot keep a past mistake.
-   Ghosts (both checks off by default): a hand whose stereo pairs' two views disagree in MediaPipe's world
-   landmarks (median bone-direction dot product below ``ghost_min_world_agreement``), or whose pairs reproject
-   ``ghost_cost_ratio`` times worse (median) than the session's, is taken for two hands each seen by one camera;
-   it is dropped and its detections left to step 8.
+   Ghosts: a hand whose stereo pairs' two views disagree in MediaPipe's world landmarks (median bone-direction
+   dot product below ``ghost_min_world_agreement``) and whose pairs' views' labels differ in more than
+   ``ghost_min_mixed_labels`` of them, or (off by default) whose pairs reproject ``ghost_cost_ratio`` times worse
+   (median) than the session's, is taken for two hands each seen by one camera; it is dropped and its detections
+   left to step 8.
    One-view detections more than ``one_view_release_frames`` frames from every triangulated frame of their hand
    (:func:`hands3d.association.tracks.release_unverified`) are taken off it and left to step 8: only the image
    motion tied them to the hand, and a track followed by one camera alone may pass onto another hand; step 8
@@ -68,11 +69,13 @@ Method, per frame ``t``:
    would hold three hands (or two confident ones of one side).
 7. Views filled in (``fill_gate_px``, :mod:`hands3d.association.fill_views`): a frame where a hand holds one
    camera's detection and the other camera's detection of it lies free (its pair cost was above
-   ``cross_view_gate_px``, or it was released) gets that detection when the pair costs at most ``fill_gate_px`` and
-   triangulates within the track gate of the hand's nearest triangulated frame.
+   ``cross_view_gate_px``, or it was released) gets that detection when the pair costs at most ``fill_gate_px``,
+   triangulates within the track gate of the hand's nearest triangulated frame, and its two views do not look like
+   two hands (world landmarks agreeing less than ``fill_min_world_agreement`` and labels differing).
 8. Hands seen by one camera only (``one_view_tracks``, :mod:`hands3d.association.one_view`): the detections
    no track took, linked per camera over time; a tracklet of ``one_view_min_frames`` or more is a hand of its
-   own, its person from its size-estimated forearm anchor, its side the other one of its person's stereo hand.
+   own (cut where it moves from one person to the other), its person from its size-estimated forearm anchor (with
+   each person's hand size in turn), its side the other one of its person's stereo hand.
 
 hand_id is numbered 0..n-1 in order of first appearance (frame, then camera order, then detection).
 Only the first two cameras form pairs.
@@ -207,8 +210,9 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
             for frame, c, row in tr.observations:
                 records.append((frame, c, int(views[c].detection[row]), g))
     filled = fill_missing_views(records, groups, views, candidates, params)
-    for frame, c, detection, _ in filled:
-        tracker.used[c][views[c].rows_at(frame)[views[c].detection[views[c].rows_at(frame)] == detection]] = True
+    for frame, c, detection, _ in filled:  # taken: the one-view hands of step 8 do not see them
+        rows = views[c].rows_at(frame)
+        tracker.used[c][rows[views[c].detection[rows] == detection]] = True
     records += filled
     if params.one_view_tracks:
         hands = one_view_hands(views, tracker.used, groups, persons, sides, scores, cameras, params)
