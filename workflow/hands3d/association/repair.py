@@ -313,8 +313,9 @@ def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: St
 
 def drop_ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: StereoCandidates,
                      used: list[np.ndarray], params: AssociationParams) -> list[list[Track]]:
-    """The hands without the ghosts of :func:`ghost_hands` (``ghost_cost_ratio``); their detections are freed for
-    the one-view hands (`used` is updated)."""
+    """The hands without the ghosts of :func:`ghost_hands` (``ghost_min_world_agreement`` with
+    ``ghost_min_mixed_labels``, ``ghost_cost_ratio``); their detections are freed for the one-view hands (`used` is
+    updated)."""
     if (params.ghost_cost_ratio <= 0 and params.ghost_min_world_agreement is None) or not groups:
         return groups
     ghosts, medians = ghost_hands(groups, views, cand, params.ghost_cost_ratio, params.ghost_min_world_agreement,
@@ -327,7 +328,7 @@ def drop_ghost_hands(groups: list[list[Track]], views: list[ViewDetections], can
                 used[c][row] = False
     finite = medians[np.isfinite(medians)]
     log.info("association: %d hand(s) dropped as ghosts of two one-view hands (their views' world landmarks "
-             "disagree, or their median pair error %s px against the session's hands' %s px)", len(ghosts),
+             "and labels disagree, or their median pair error %s px against the session's hands' %s px)", len(ghosts),
              ", ".join(f"{medians[g]:.1f}" for g in ghosts), ", ".join(f"{m:.1f}" for m in finite))
     dropped = set(ghosts)
     return [group for g, group in enumerate(groups) if g not in dropped]
