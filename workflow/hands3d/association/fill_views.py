@@ -30,7 +30,7 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from hands3d.association.pairing import StereoCandidates
+from hands3d.association.pairing import StereoCandidates, labels_differ
 from hands3d.association.params import AssociationParams
 from hands3d.association.repair import world_agreement
 from hands3d.association.tracks import Track, nanmedian_last
@@ -102,7 +102,7 @@ def fill_missing_views(records: list[tuple[int, int, int, int]], groups: Sequenc
     pick, group, frame = pick[near], group[near], frame[near]
     if params.fill_min_world_agreement is not None and pick.size:
         agreement = world_agreement(list(views[:2]), cand.row_a[pick], cand.row_b[pick])
-        mixed = views[0].label[cand.row_a[pick]] * views[1].label[cand.row_b[pick]] < 0
+        mixed = labels_differ(views[0], views[1], cand.row_a[pick], cand.row_b[pick])
         alike = ~((agreement < params.fill_min_world_agreement) & mixed)  # NaN world landmarks: nothing against
         pick, group, frame = pick[alike], group[alike], frame[alike]
     if pick.size == 0:

@@ -37,6 +37,13 @@ class StereoCandidates:
     bounds: dict[int, tuple[int, int]]
 
 
+def labels_differ(view_a: ViewDetections, view_b: ViewDetections, row_a: np.ndarray, row_b: np.ndarray
+                  ) -> np.ndarray:
+    """(P,) bool per pair (detection row_a[p] of view_a, row_b[p] of view_b): their MediaPipe labels are opposite
+    (an unknown label, 0, differs from nothing)."""
+    return view_a.label[row_a] * view_b.label[row_b] < 0
+
+
 def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: AssociationParams) -> StereoCandidates:
     """Triangulate all same-frame pairs of two views at once and score them (see module docstring)."""
     left = pd.DataFrame({"frame": view_a.frame, "row_a": np.arange(len(view_a))})
@@ -69,7 +76,7 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     # (On development seeds 1-24, the chirality of true pairs had the right sign in 98 % of pairs with agreeing
     # labels, 88 % with disagreeing ones: weak evidence, but a hand that one view mislabels most of the time
     # otherwise casts almost no vote.)
-    side_vote[(view_a.label[row_a] * view_b.label[row_b]) < 0] *= params.mixed_label_side_weight
+    side_vote[labels_differ(view_a, view_b, row_a, row_b)] *= params.mixed_label_side_weight
     return StereoCandidates(row_a, row_b, frame, points, cost, side_vote, bounds)
 
 

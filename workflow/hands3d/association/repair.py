@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hands3d.association.pairing import StereoCandidates
+from hands3d.association.pairing import StereoCandidates, labels_differ
 from hands3d.association.params import AssociationParams
 from hands3d.association.tracks import Track, nanmedian_last
 from hands3d.association.views import ViewDetections
@@ -302,11 +302,11 @@ def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: St
         ghosts |= {g for g in range(len(groups)) if medians[g] > ratio * reference}
     if min_agreement is not None:
         agreement = world_agreement(views, cand.row_a[pairs], cand.row_b[pairs])  # the hands' own pairs only
-        mixed = views[0].label[cand.row_a[pairs]] * views[1].label[cand.row_b[pairs]] < 0
+        mixed = labels_differ(views[0], views[1], cand.row_a[pairs], cand.row_b[pairs])
         for g in range(len(groups)):
             mine = agreement[(owner == g) & np.isfinite(agreement)]
-            labels_differ = min_mixed_labels is None or float(mixed[owner == g].mean()) > min_mixed_labels
-            if mine.size and np.median(mine) < min_agreement and labels_differ:
+            mislabelled = min_mixed_labels is None or float(mixed[owner == g].mean()) > min_mixed_labels
+            if mine.size and np.median(mine) < min_agreement and mislabelled:
                 ghosts.add(g)
     return sorted(ghosts), medians
 
