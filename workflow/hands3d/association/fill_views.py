@@ -33,7 +33,7 @@ import pandas as pd
 from hands3d.association.pairing import StereoCandidates, labels_differ
 from hands3d.association.params import AssociationParams
 from hands3d.association.repair import world_agreement
-from hands3d.association.tracks import Track, nanmedian_last
+from hands3d.association.tracks import Track, nanmedian_last, nearest_index
 from hands3d.association.views import ViewDetections
 
 log = logging.getLogger(__name__)
@@ -91,10 +91,7 @@ def fill_missing_views(records: list[tuple[int, int, int, int]], groups: Sequenc
             continue
         order = np.argsort(stereo_frames, kind="stable")
         stereo_frames, joints = stereo_frames[order], joints[order]
-        k = np.clip(np.searchsorted(stereo_frames, frame[at]), 0, stereo_frames.size - 1)
-        k_prev = np.clip(k - 1, 0, stereo_frames.size - 1)
-        closer = np.abs(stereo_frames[k_prev] - frame[at]) < np.abs(stereo_frames[k] - frame[at])
-        k = np.where(closer, k_prev, k)
+        k = nearest_index(stereo_frames, frame[at])
         gap = np.abs(stereo_frames[k] - frame[at])
         gate = np.minimum(params.track_gate_mm + params.track_gate_growth_mm * gap, params.track_gate_max_mm)
         d = np.linalg.norm(cand.points[pick[at]] - joints[k], axis=-1)

@@ -20,7 +20,7 @@ from hands3d.geometry.projection import project
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Track", "assign", "stitch_tracks", "merge_overlapping", "nanmedian_last", "hand_frames"]
+__all__ = ["Track", "assign", "stitch_tracks", "merge_overlapping", "nanmedian_last", "hand_frames", "nearest_index"]
 
 _BIG = 1e9
 
@@ -161,6 +161,14 @@ class Track:
             self.joints = predicted
         self.last_frame = frame
         self.first_frame = min(self.first_frame, frame)
+
+
+def nearest_index(sorted_frames: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """(N,) for each of `frames` (N,), the index into `sorted_frames` (S,) (ascending, S > 0) of the nearest one
+    (ties: the later)."""
+    after = np.minimum(np.searchsorted(sorted_frames, frames), sorted_frames.size - 1)  # the next one (or last)
+    before = np.maximum(after - 1, 0)
+    return np.where(np.abs(frames - sorted_frames[before]) < np.abs(frames - sorted_frames[after]), before, after)
 
 
 def hand_frames(group: Sequence[Track]) -> np.ndarray:
@@ -335,10 +343,7 @@ def release_unverified(groups: Sequence[Sequence[Track]], used: Sequence[np.ndar
             if not tr.observations:
                 continue
             frames = np.array([f for f, _, _ in tr.observations])
-            after = np.minimum(np.searchsorted(stereo, frames), stereo.size - 1)  # the next stereo frame (or last)
-            before = np.maximum(after - 1, 0)
-            nearest = np.minimum(np.abs(frames - stereo[before]), np.abs(frames - stereo[after]))
-            far = nearest > max_frames
+            far = np.abs(frames - stereo[nearest_index(stereo, frames)]) > max_frames
             if not far.any():
                 continue
             for (f, c, row), drop in zip(tr.observations, far):
