@@ -32,6 +32,10 @@ def _noisy_in_camera_2(noise_px: float = 45.0, seed: int = 2, world: bool = Fals
     return landmarks, truth
 
 
+def _unused(views):
+    return [np.zeros(len(view), dtype=bool) for view in views]
+
+
 def _keys(truth, views):
     out = []
     for camera, view in zip(CAMERAS, views):
@@ -85,10 +89,14 @@ def test_a_free_detection_that_pairs_cheaply_but_puts_the_hand_elsewhere_is_not_
     group = {"0/Right": 0, "0/Left": 1, "1/Left": 2, "1/Right": 3}  # the other hands' tracks hold their views
     records = [(int(f), v, int(d), group[k]) for v, view in enumerate(views) for f, d, k in
                zip(view.frame, view.detection, (key_a, key_b)[v]) if k in group]
-    assert fill_missing_views(records, [[track]], views, cand, params) == []  # 300 mm from the hand: not taken
+    used = _unused(views)
+    assert fill_missing_views(records, [[track]], views, cand, used, params) == []  # 300 mm from the hand: not taken
+    assert not any(u.any() for u in used)
     near = replace(params, track_gate_mm=400.0, track_gate_max_mm=400.0)
-    filled = fill_missing_views(records, [[track]], views, cand, near)  # with a gate that lets it in, it would be
+    # with a gate that lets it in, it would be
+    filled = fill_missing_views(records, [[track]], views, cand, used, near)
     assert len(filled) == lure.sum() and {v for _, v, _, _ in filled} == {1}
+    assert used[1].sum() == len(filled) and not used[0].any()  # the filled detections are marked taken
 
 
 def test_a_free_detection_that_looks_like_another_hand_in_world_landmarks_and_label_is_not_taken():

@@ -209,11 +209,7 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
         for tr in group:
             for frame, c, row in tr.observations:
                 records.append((frame, c, int(views[c].detection[row]), g))
-    filled = fill_missing_views(records, groups, views, candidates, params)
-    for frame, c, detection, _ in filled:  # taken: the one-view hands of step 8 do not see them
-        rows = views[c].rows_at(frame)
-        tracker.used[c][rows[views[c].detection[rows] == detection]] = True
-    records += filled
+    records += fill_missing_views(records, groups, views, candidates, tracker.used, params)  # step 8 won't see them
     if params.one_view_tracks:
         hands = one_view_hands(views, tracker.used, groups, persons, sides, scores, cameras, params)
         if params.persons_together:

@@ -49,9 +49,10 @@ def _rows(view: ViewDetections, frame: np.ndarray, detection: np.ndarray) -> np.
 
 
 def fill_missing_views(records: list[tuple[int, int, int, int]], groups: Sequence[Sequence[Track]],
-                       views: Sequence[ViewDetections], cand: StereoCandidates, params: AssociationParams
-                       ) -> list[tuple[int, int, int, int]]:
-    """New records (frame, view, detection, group) for the first two views (module docstring).
+                       views: Sequence[ViewDetections], cand: StereoCandidates, used: Sequence[np.ndarray],
+                       params: AssociationParams) -> list[tuple[int, int, int, int]]:
+    """New records (frame, view, detection, group) for the first two views (module docstring); `used` (per view
+    (N,) bool) is updated with the filled detections.
 
     records: the association's (frame, view, detection, group) of every assigned detection; groups: the stereo
     hands (group g < len(groups) is groups[g]; larger groups are one-view hands and are not filled)."""
@@ -109,6 +110,8 @@ def fill_missing_views(records: list[tuple[int, int, int, int]], groups: Sequenc
     table = pd.DataFrame({"k": pick, "group": group, "frame": frame, "view": free_view, "row": free_row,
                           "cost": cand.cost[pick]}).sort_values("cost", kind="stable")
     table = table.drop_duplicates(["group", "frame"]).drop_duplicates(["view", "row"])
+    for v in (0, 1):
+        used[v][table.loc[table["view"] == v, "row"].to_numpy()] = True
     out = [(int(f), int(v), int(views[v].detection[r]), int(g))
            for f, v, r, g in zip(table["frame"], table["view"], table["row"], table["group"])]
     log.info("association: %d hand-frames held by one view got the other view's free detection (pair cost <= %g px)",
