@@ -106,13 +106,20 @@ def duplicates_taken(view: ViewDetections, rows: np.ndarray, used: np.ndarray, g
     return out
 
 
-def size_scale(world_mm: np.ndarray, stereo_joints: Sequence[np.ndarray]) -> float:
-    """How much larger the session's stereo hands are than MediaPipe's world landmarks: the ratio of the median
-    palm sizes (1 without stereo hands). world_mm: (N, 21, 3); stereo_joints: (F, 21, 3) arrays."""
+def _palm_ratio(world_mm: np.ndarray, stereo_joints: Sequence[np.ndarray]) -> float:
+    """The ratio of the median palm link lengths of `stereo_joints` ((F, 21, 3) arrays) and of MediaPipe's world
+    landmarks `world_mm` (N, 21, 3); NaN when either is missing or degenerate."""
     mp = np.nanmedian(link_lengths(world_mm, PALM_LINKS)) if len(world_mm) else np.nan
     joints = [j for j in stereo_joints if len(j)]
     st = np.nanmedian(link_lengths(np.concatenate(joints), PALM_LINKS)) if joints else np.nan
-    return float(st / mp) if np.isfinite(st) and np.isfinite(mp) and mp > 0 else 1.0
+    return float(st / mp) if np.isfinite(st) and np.isfinite(mp) and mp > 0 else float("nan")
+
+
+def size_scale(world_mm: np.ndarray, stereo_joints: Sequence[np.ndarray]) -> float:
+    """How much larger the session's stereo hands are than MediaPipe's world landmarks: the ratio of the median
+    palm sizes (1 without stereo hands). world_mm: (N, 21, 3); stereo_joints: (F, 21, 3) arrays."""
+    ratio = _palm_ratio(world_mm, stereo_joints)
+    return ratio if np.isfinite(ratio) else 1.0
 
 
 def person_scales(groups: Sequence[Sequence[Track]], persons: Sequence[int], views: Sequence[ViewDetections]
@@ -125,12 +132,9 @@ def person_scales(groups: Sequence[Sequence[Track]], persons: Sequence[int], vie
                   for tr in g if tr.n_stereo]
         world = [views[c].world[row] for g, q in zip(groups, persons) if q == p for tr in g
                  for _, c, row in tr.observations if views[c].world is not None]
-        if not joints or not world:
-            continue
-        st = np.nanmedian(link_lengths(np.concatenate(joints), PALM_LINKS))
-        mp = np.nanmedian(link_lengths(np.asarray(world) * 1000.0, PALM_LINKS))
-        if np.isfinite(st) and np.isfinite(mp) and mp > 0:
-            out[p] = float(st / mp)
+        ratio = _palm_ratio(np.asarray(world).reshape(-1, 21, 3) * 1000.0, joints)
+        if np.isfinite(ratio):
+            out[p] = ratio
     return out
 
 
