@@ -82,19 +82,22 @@ def test_a_free_detection_that_pairs_cheaply_but_puts_the_hand_elsewhere_is_not_
     key_a, key_b = _keys(truth, views)
     lure = (key_a[cand.row_a] == "0/Right") & (key_b[cand.row_b] == "2/Right")
     assert lure.sum() >= 10 and (cand.cost[lure] <= params.fill_gate_px).all()  # the decoy pairs with the hand
-    # the hand as tracked: both views outside frames 20-39, camera 1 alone inside them
-    stereo = [f for f in range(N) if not 20 <= f < 40]
-    track = Track(index=0, joints=hands["0/Right"][-1], velocity=np.zeros(3), first_frame=0, last_frame=N - 1,
-                  observations=[], stereo_frames=stereo, stereo_joints=[hands["0/Right"][f] for f in stereo])
-    group = {"0/Right": 0, "0/Left": 1, "1/Left": 2, "1/Right": 3}  # the other hands' tracks hold their views
-    records = [(int(f), v, int(d), group[k]) for v, view in enumerate(views) for f, d, k in
-               zip(view.frame, view.detection, (key_a, key_b)[v]) if k in group]
+    # the hand as tracked: both views outside frames 20-39, camera 1 alone inside them; the other hands' tracks
+    # hold their views (without triangulated frames here: they are not filled)
+    def track(key: str, stereo: list[int]) -> Track:
+        observations = [(int(view.frame[r]), v, int(r)) for v, (view, keys) in enumerate(zip(views, (key_a, key_b)))
+                        for r in np.flatnonzero(keys == key)]
+        return Track(index=0, joints=hands[key][-1], velocity=np.zeros(3), first_frame=0, last_frame=N - 1,
+                     observations=observations, stereo_frames=stereo, stereo_joints=[hands[key][f] for f in stereo])
+
+    groups = [[track("0/Right", [f for f in range(N) if not 20 <= f < 40])]]
+    groups += [[track(key, [])] for key in ("0/Left", "1/Left", "1/Right")]
     used = _unused(views)
-    assert fill_missing_views(records, [[track]], views, cand, used, params) == []  # 300 mm from the hand: not taken
+    assert fill_missing_views(groups, views, cand, used, params) == []  # 300 mm from the hand: not taken
     assert not any(u.any() for u in used)
     near = replace(params, track_gate_mm=400.0, track_gate_max_mm=400.0)
     # with a gate that lets it in, it would be
-    filled = fill_missing_views(records, [[track]], views, cand, used, near)
+    filled = fill_missing_views(groups, views, cand, used, near)
     assert len(filled) == lure.sum() and {v for _, v, _, _ in filled} == {1}
     assert used[1].sum() == len(filled) and not used[0].any()  # the filled detections are marked taken
 

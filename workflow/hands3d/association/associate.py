@@ -209,7 +209,7 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
         for tr in group:
             for frame, c, row in tr.observations:
                 records.append((frame, c, int(views[c].detection[row]), g))
-    records += fill_missing_views(records, groups, views, candidates, tracker.used, params)  # step 8 won't see them
+    records += fill_missing_views(groups, views, candidates, tracker.used, params)  # step 8 won't see them
     if params.one_view_tracks:
         hands = one_view_hands(views, tracker.used, groups, persons, sides, scores, cameras, params)
         if params.persons_together:

@@ -25,6 +25,7 @@ of seeds 7-24, 0.178 -> 0.110). Hands without a triangulated frame are left as t
 from __future__ import annotations
 
 import logging
+from collections import Counter
 from typing import Sequence
 
 import numpy as np
@@ -41,39 +42,31 @@ log = logging.getLogger(__name__)
 __all__ = ["fill_missing_views"]
 
 
-def _rows(view: ViewDetections, frame: np.ndarray, detection: np.ndarray) -> np.ndarray:
-    """(R,) the view's rows of (frame, detection) pairs (both (R,)); rows are sorted by frame then detection."""
-    keys = view.frame.astype(np.int64) * 1024 + view.detection.astype(np.int64)
-    wanted = frame.astype(np.int64) * 1024 + detection.astype(np.int64)
-    return np.searchsorted(keys, wanted)
-
-
-def fill_missing_views(records: list[tuple[int, int, int, int]], groups: Sequence[Sequence[Track]],
-                       views: Sequence[ViewDetections], cand: StereoCandidates, used: Sequence[np.ndarray],
-                       params: AssociationParams) -> list[tuple[int, int, int, int]]:
+def fill_missing_views(groups: Sequence[Sequence[Track]], views: Sequence[ViewDetections], cand: StereoCandidates,
+                       used: Sequence[np.ndarray], params: AssociationParams) -> list[tuple[int, int, int, int]]:
     """New records (frame, view, detection, group) for the first two views (module docstring); `used` (per view
     (N,) bool) is updated with the filled detections.
 
-    records: the association's (frame, view, detection, group) of every assigned detection; groups: the stereo
-    hands (group g < len(groups) is groups[g]; larger groups are one-view hands and are not filled)."""
-    if not records or len(cand.cost) == 0 or params.fill_gate_px <= 0:
+    groups: the stereo hands, each a group of tracklets; their observations are the detections taken (a group
+    without a triangulated frame is not filled)."""
+    if not groups or len(cand.cost) == 0 or params.fill_gate_px <= 0:
         return []
-    obs = pd.DataFrame(records, columns=["frame", "view", "detection", "group"])
-    obs = obs[obs["view"] < 2]
-    taken = [np.zeros(len(v), dtype=bool) for v in views[:2]]
     owner = [np.full(len(v), -1, dtype=np.int64) for v in views[:2]]
-    for v in (0, 1):
-        mine = obs[obs["view"] == v]
-        rows = _rows(views[v], mine["frame"].to_numpy(), mine["detection"].to_numpy())
-        taken[v][rows] = True
-        owner[v][rows] = mine["group"].to_numpy()
+    seen: set[tuple[int, int, int]] = set()
+    for g, group in enumerate(groups):
+        for tr in group:
+            for f, c, row in tr.observations:
+                if c < 2:
+                    owner[c][row] = g
+                    seen.add((g, int(f), int(c)))
+    taken = [o >= 0 for o in owner]
     # hand-frames held by one of the two views only
-    held = obs.groupby(["group", "frame"])["view"].nunique()
-    single = set(held[held == 1].index)
+    views_held = Counter((g, f) for g, f, _ in seen)
+    single = {key for key, n in views_held.items() if n == 1}
     ok = np.isfinite(cand.cost) & (cand.cost <= params.fill_gate_px)
     g_a, g_b = owner[0][cand.row_a], owner[1][cand.row_b]
-    from_a = ok & (g_a >= 0) & (g_a < len(groups)) & ~taken[1][cand.row_b]
-    from_b = ok & (g_b >= 0) & (g_b < len(groups)) & ~taken[0][cand.row_a]
+    from_a = ok & taken[0][cand.row_a] & ~taken[1][cand.row_b]
+    from_b = ok & taken[1][cand.row_b] & ~taken[0][cand.row_a]
     pick = np.flatnonzero(from_a | from_b)
     if pick.size == 0:
         return []
