@@ -177,6 +177,9 @@ association:
   fill_min_world_agreement: 0.2    # ... unless its two views' MediaPipe world landmarks agree less than this and
                                    # their labels differ (null: no such condition; development seeds: hand-frames
                                    # matching no true hand +26 without it, +3 with it; matching one +101, +91)
+  same_hand_max_overlap: 0.1    # two stereo hands of one person and side sharing at most this share of their
+                                # triangulated frames (of the shorter's) are one hand cut in two (a person has one
+                                # left and one right hand); null: never joined
   one_view_tracks: true    # detections no stereo track took, linked per camera: hands seen by one camera only,
                            # with a person and a side (their 3D needs mono.from_size)
   one_view_release_frames: 15    # a stereo hand's one-view detections further than this from all its triangulated

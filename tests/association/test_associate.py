@@ -239,8 +239,11 @@ def test_long_gap_in_both_views_is_stitched():
     s = score(tracks, truth)
     assert s["wrong"] == 0
     assert s["ids_per_hand"]["1/Left"] == 1
-    no_stitch = associate(landmarks, CAMERAS, AssociationParams(stitch_max_gap_frames=0))
+    no_stitch = associate(landmarks, CAMERAS, AssociationParams(stitch_max_gap_frames=0, same_hand_max_overlap=None))
     assert score(no_stitch, truth)["ids_per_hand"]["1/Left"] == 2
+    # without the stitch, the two tracks are still one hand by their person and side
+    joined = associate(landmarks, CAMERAS, AssociationParams(stitch_max_gap_frames=0))
+    assert score(joined, truth)["ids_per_hand"]["1/Left"] == 1 and score(joined, truth)["wrong"] == 0
 
 
 def test_detection_order_baseline_and_oracle():

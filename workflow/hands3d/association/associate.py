@@ -76,6 +76,11 @@ Method, per frame ``t``:
    no track took, linked per camera over time; a tracklet of ``one_view_min_frames`` or more is a hand of its
    own (cut where it moves from one person to the other), its person from its size-estimated forearm anchor (with
    each person's hand size in turn), its side the other one of its person's stereo hand.
+9. One hand per person and side (``same_hand_max_overlap``, :func:`hands3d.association.tracks.same_stereo_hands`):
+   once the persons are decided, two stereo hands of the same person and side sharing at most that share of their
+   triangulated frames are one hand, cut where the tracker lost it and too far apart for the stitch; where the two
+   hold different detections of one camera in one frame, the one with the nearer triangulated frame stays. The
+   one-view hands of step 8 are then joined to a hand of their person and side by the same rule.
 
 hand_id is numbered 0..n-1 in order of first appearance (frame, then camera order, then detection).
 Only the first two cameras form pairs.
@@ -102,8 +107,10 @@ from hands3d.association.tracks import (
     Track,
     hand_frames,
     merge_overlapping,
+    nearest_index,
     release_unverified,
     resolve_overlaps,
+    same_stereo_hands,
     stitch_tracks,
 )
 from hands3d.association.views import ViewDetections, empty_tracks, load_views
@@ -142,6 +149,38 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     for h in hands:
         h.side = one_view_side(h, views[h.view], groups, persons, sides, scores, params)
     return persons
+
+
+def _join_same_hands(groups: list[list[Track]], persons: list[int], sides: list[str],
+                     records: list[tuple[int, int, int, int]], max_overlap: float
+                     ) -> tuple[list[list[Track]], list[int], list[str], list[tuple[int, int, int, int]]]:
+    """Stereo hands of one person and side that never coexist joined into one
+    (:func:`hands3d.association.tracks.same_stereo_hands`); records (frame, view, detection, group) renumbered.
+    Where the joined hands hold different detections of one camera in one frame, the detection of the one with a
+    triangulated frame nearer to that frame stays."""
+    owner = same_stereo_hands(groups, persons, sides, max_overlap)
+    if owner == list(range(len(groups))):
+        return groups, persons, sides, records
+    roots = sorted(set(owner))
+    number = {r: i for i, r in enumerate(roots)}
+    joined = [sorted([tr for k, o in enumerate(owner) if o == r for tr in groups[k]], key=lambda t: t.first_frame)
+              for r in roots]
+    log.info("association: %d stereo hands of the same person and side that never coexist joined into %d",
+             len(groups), len(roots))
+    table = pd.DataFrame(records, columns=["frame", "view", "detection", "group"])
+    stereo = [np.unique(np.concatenate([np.asarray(tr.stereo_frames, dtype=np.int64) for tr in g]))
+              for g in groups]
+    distance = np.zeros(len(table), dtype=np.int64)
+    for g, frames in enumerate(stereo):
+        rows = np.flatnonzero(table["group"].to_numpy() == g)
+        if rows.size and frames.size:
+            f = table["frame"].to_numpy()[rows]
+            distance[rows] = np.abs(frames[nearest_index(frames, f)] - f)
+    table["group"] = [number[owner[g]] for g in table["group"]]
+    table["distance"] = distance
+    table = table.sort_values("distance", kind="stable").drop_duplicates(["frame", "view", "group"])
+    kept = [tuple(int(x) for x in r) for r in table[["frame", "view", "detection", "group"]].itertuples(index=False)]
+    return joined, [persons[r] for r in roots], [sides[r] for r in roots], kept
 
 
 def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
@@ -210,10 +249,15 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
             for frame, c, row in tr.observations:
                 records.append((frame, c, int(views[c].detection[row]), g))
     records += fill_missing_views(groups, views, candidates, tracker.used, params)  # step 8 won't see them
+    hands: list[OneViewHand] = []
     if params.one_view_tracks:
         hands = one_view_hands(views, tracker.used, groups, persons, sides, scores, cameras, params)
         if params.persons_together:
             persons = _persons_together(groups, hands, views, persons, sides, scores, cameras, params)
+    if params.same_hand_max_overlap is not None:
+        groups, persons, sides, records = _join_same_hands(groups, persons, sides, records,
+                                                           params.same_hand_max_overlap)
+    if params.one_view_tracks:
         owners = same_hands(hands, views, groups, persons, sides)
         n_stereo = len(groups)
         for k, (hand, g) in enumerate(zip(hands, owners)):

@@ -61,6 +61,8 @@ class AssociationParams(Settings, section="association"):
     # costs at most this and triangulates near the hand (0: never)
     fill_min_world_agreement: float | None = 0.2  # ... unless its two views' MediaPipe world landmarks agree less
     # than this and their labels differ (two hands, not one; None: no such condition)
+    same_hand_max_overlap: float | None = 0.1  # two stereo hands of one person and side sharing at most this
+    # share of their triangulated frames (of the shorter's) are one hand (None: never joined)
     one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own
     one_view_release_frames: int = 15  # a stereo hand's one-view detections further than this many frames from its
     # triangulated frames are released to the one-view hands (0: never)

@@ -225,6 +225,33 @@ def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_fr
     return groups
 
 
+def same_stereo_hands(groups: Sequence[Sequence[Track]], persons: Sequence[int], sides: Sequence[str],
+                      max_overlap: float) -> list[int]:
+    """Which hand each stereo hand (group of tracklets) is: the index of an earlier group of the same person and side
+    whose triangulated frames it shares at most `max_overlap` of (of the shorter's), when there is exactly one;
+    else its own index. Groups are taken in order of their first triangulated frame; a group joined to another
+    adds its triangulated frames to that hand's.
+
+    One person has one left and one right hand: two stereo hands of the same person and side that never coexist
+    are one hand, cut in two where the tracker lost it (e.g. at a touch, where the stitch found no gap).
+    """
+    stereo = [np.unique(np.concatenate([np.asarray(tr.stereo_frames, dtype=np.int64) for tr in g]))
+              if g else np.zeros(0, np.int64) for g in groups]
+    order = sorted(range(len(groups)), key=lambda k: (stereo[k][0] if stereo[k].size else np.inf, k))
+    owner = list(range(len(groups)))
+    held: dict[int, np.ndarray] = {}  # hand (root group) -> its triangulated frames so far
+    for k in order:
+        key = (persons[k], sides[k])
+        matches = [r for r, frames in held.items() if (persons[r], sides[r]) == key and stereo[k].size and frames.size
+                   and np.isin(stereo[k], frames).sum() <= max_overlap * min(stereo[k].size, frames.size)]
+        if len(matches) == 1:
+            owner[k] = matches[0]
+            held[matches[0]] = np.union1d(held[matches[0]], stereo[k])
+        else:
+            held[k] = stereo[k]
+    return owner
+
+
 def _agreement(a: Track, b: Track, cameras: Sequence[Camera], pixels: Sequence[np.ndarray], max_gap_frames: int,
                gate_px: float, growth_px: float) -> tuple[int, int]:
     """How many of a's detections near b's triangulated frames lie where b's hand projects: (passed, checked).
