@@ -131,6 +131,11 @@ association:
   min_palm_mm: 40.0    # triangulated wrist-to-MCP median length, plausible range
   max_palm_mm: 160.0
   handedness_prior_weight_px: 1.0    # cost added when the two views' MediaPipe labels disagree
+  two_hands_world_agreement: 0.2    # a pair whose views' labels differ and whose MediaPipe world landmarks agree
+                                    # less than this (median bone-direction dot product) looks like two hands ...
+  two_hands_penalty_px: 5.0    # ... and costs this much more (development seeds 1-24: hand-frames matching no
+                               # true hand 86 -> 57, matching one 6331 -> 6357); such a pair never fills a missing
+                               # view either (fill_gate_px); null above: no such test
   conflict_weight: 0.5    # weight of the 2D track-conflict term (px per px)
   min_detection_score: 0.0    # detections with a lower handedness_score are ignored
   # tracks in 3D
@@ -173,10 +178,9 @@ association:
                                   # MediaPipe labels is a ghost of two one-view hands and dropped (null: the world
                                   # check alone, which also drops true hands; ghost_min_world_agreement null: never)
   fill_gate_px: 25.0    # a hand-frame held by one view gets the other view's free detection when their pair costs
-                        # at most this (px) and triangulates near the hand's 3D track (0: never) ...
-  fill_min_world_agreement: 0.2    # ... unless its two views' MediaPipe world landmarks agree less than this and
-                                   # their labels differ (null: no such condition; development seeds: hand-frames
-                                   # matching no true hand +26 without it, +3 with it; matching one +101, +91)
+                        # at most this (px) and triangulates near the hand's 3D track (0: never), unless the
+                        # two views look like two hands (two_hands_world_agreement; development seeds: hand-frames
+                        # matching no true hand +26 without that test, +3 with it; matching one +101, +91)
   same_hand_max_overlap: 0.1    # two stereo hands of one person and side sharing at most this share of their
                                 # triangulated frames (of the shorter's) are one hand cut in two (a person has one
                                 # left and one right hand); null: never joined

@@ -120,5 +120,5 @@ def test_a_free_detection_that_looks_like_another_hand_in_world_landmarks_and_la
         noisy = m[(m["key"] == "0/Right") & m["frame"].between(20, 39)]
         return int(noisy["hand_id"].isna().sum())
 
-    assert unassigned(replace(AssociationParams(), fill_min_world_agreement=None)) == 0  # filled without the check
+    assert unassigned(replace(AssociationParams(), two_hands_world_agreement=None)) == 0  # filled without the check
     assert unassigned(AssociationParams()) >= 6  # world landmarks and label both say another hand: left free

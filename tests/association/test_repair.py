@@ -9,8 +9,8 @@ import numpy as np
 import pandas as pd
 
 from hands3d.association.associate import AssociationParams, associate
-from hands3d.association.pairing import stereo_candidates
-from hands3d.association.repair import clear_pairs, repair_groups, repair_labels, world_agreement
+from hands3d.association.pairing import stereo_candidates, world_agreement
+from hands3d.association.repair import clear_pairs, repair_groups, repair_labels
 from hands3d.association.tracks import Track
 from hands3d.association.views import load_views
 
@@ -232,3 +232,52 @@ def test_a_true_hand_whose_views_disagree_in_world_landmarks_but_not_in_labels_i
     both, _ = run(PARAMS)  # the default: world landmarks and labels must both disagree
     assert len(both["0/Left"]) == 1  # the true hand stays one stereo hand ...
     assert not both["0/Right"] & both["1/Left"]  # ... and the ghost (a right and a left hand) is still dropped
+
+
+def test_a_pair_whose_views_look_like_two_hands_loses_to_the_true_pair():
+    """Hand A (person 0's right) is seen by both cameras; hand B (person 1's left) by camera 2 only, placed so that
+    A's camera-1 view and B's camera-2 view triangulate exactly into one plausible hand (ghost_scene), and that
+    ghost pair reprojects better than A's own pair (camera 2 places A's landmarks with 5 px more noise). Its labels
+    differ and B's world landmarks are those of its own pose: with the two-hands penalty, A keeps its own pair."""
+    rng = np.random.default_rng(3)
+    from fixtures import mediapipe_world
+
+    n = 60
+    ghost, _ = ghost_scene(n)
+    hands = {"0/Left": scene(n, seed=4)["0/Left"], **ghost}
+    landmarks, truth = render_detections(hands, seed=6, noise_px=1.0, world=True,
+                                         drop={("1/Left", 0): np.ones(n, dtype=bool)})
+    table = landmarks[CAMERAS[1].name]
+    for _, row in truth[truth["camera"] == CAMERAS[1].name].iterrows():
+        at = (table["frame"] == row["frame"]) & (table["detection"] == row["detection"])
+        if row["key"] == "0/Right":
+            table.loc[at, ["x", "y"]] += rng.normal(0.0, 5.0, (int(at.sum()), 2))
+        elif row["key"] == "1/Left":
+            joints = ghost["1/Left"][row["frame"]]
+            own_pose = hand_pose("Left", joints[0], np.array([-1.0, 0.0, -0.2]), 0.4)  # pointing the other way
+            table.loc[at, ["wx", "wy", "wz"]] = mediapipe_world(own_pose + joints.mean(0) - own_pose.mean(0),
+                                                                CAMERAS[1])
+    views, cand, labels = _truth_labels(landmarks, truth, list(hands))
+    keys = list(hands)
+    a, b = keys.index("0/Right"), keys.index("1/Left")
+    ghost_pair = (labels[0][cand.row_a] == a) & (labels[1][cand.row_b] == b)
+    own_pair = (labels[0][cand.row_a] == a) & (labels[1][cand.row_b] == a)
+    assert cand.two_hands[ghost_pair].all() and not cand.two_hands[own_pair].any()
+    ghost_cost = np.median(cand.cost[ghost_pair] - PARAMS.two_hands_penalty_px)
+    assert ghost_cost + PARAMS.handedness_prior_weight_px < np.median(cand.cost[own_pair]) < ghost_cost + 6
+
+    def shared(params):
+        """Frames where A's camera-1 detection shares its hand with A's own camera-2 detection, and with B's."""
+        merged = truth.merge(associate(landmarks, CAMERAS, params), on=["frame", "camera", "detection"])
+        hand = merged.set_index(["frame", "camera", "key"])["hand_id"]
+        one, two = CAMERAS[0].name, CAMERAS[1].name
+        frames = range(n)
+        own = sum(hand.get((f, one, "0/Right"), -1) == hand.get((f, two, "0/Right"), -2) for f in frames)
+        ghostly = sum(hand.get((f, one, "0/Right"), -1) == hand.get((f, two, "1/Left"), -2) for f in frames)
+        return own, ghostly
+
+    no_check = replace(PARAMS, ghost_min_world_agreement=None)  # the hand-level ghost check off: pairing alone
+    own, ghostly = shared(replace(no_check, two_hands_penalty_px=0.0))
+    assert ghostly >= n // 2  # the failure: the cheaper ghost pair wins
+    own, ghostly = shared(no_check)
+    assert ghostly == 0 and own >= n - 5

@@ -132,6 +132,8 @@ properties:
       min_palm_mm: {type: number, minimum: 0, default: 40.0}
       max_palm_mm: {type: number, minimum: 0, default: 160.0}
       handedness_prior_weight_px: {type: number, minimum: 0, default: 1.0}
+      two_hands_world_agreement: {type: [number, "null"], minimum: -1, maximum: 1, default: 0.2}
+      two_hands_penalty_px: {type: number, minimum: 0, default: 5.0}
       conflict_weight: {type: number, minimum: 0, default: 0.5}
       min_detection_score: {type: number, minimum: 0, default: 0.0}
       track_gate_mm: {type: number, minimum: 0, default: 100.0}
@@ -164,7 +166,6 @@ properties:
       ghost_min_world_agreement: {type: [number, "null"], minimum: -1, maximum: 1, default: 0.4}
       ghost_min_mixed_labels: {type: [number, "null"], minimum: 0, maximum: 1, default: 0.55}
       fill_gate_px: {type: number, minimum: 0, default: 25.0}
-      fill_min_world_agreement: {type: [number, "null"], minimum: -1, maximum: 1, default: 0.2}
       same_hand_max_overlap: {type: [number, "null"], minimum: 0, maximum: 1, default: 0.1}
       one_view_tracks: {type: boolean, default: true}
       one_view_release_frames: {type: integer, minimum: 0, default: 15}

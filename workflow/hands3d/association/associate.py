@@ -7,9 +7,11 @@ Method, per frame ``t``:
    A pair is admissible when at least ``min_landmarks`` landmarks reproject within ``landmark_gate_px``
    and the triangulated palm (wrist to MCPs) is between ``min_palm_mm`` and ``max_palm_mm``. Its cost is
    the median landmark reprojection error (px), plus ``handedness_prior_weight_px`` when the two views'
-   MediaPipe labels disagree (a weak prior), plus ``conflict_weight`` times the 2D track conflict: how much
-   worse one existing track explains both detections than the best track of each detection explains it
-   alone (distances to the tracks' predicted projections, capped at ``mono_gate_px``). The conflict is
+   MediaPipe labels disagree (a weak prior), plus ``two_hands_penalty_px`` when the two views look like two hands
+   (labels differing and MediaPipe world landmarks agreeing less than ``two_hands_world_agreement``,
+   :func:`hands3d.association.pairing.look_like_two_hands`), plus ``conflict_weight`` times the 2D track
+   conflict: how much worse one existing track explains both detections than the best track of each detection
+   explains it alone (distances to the tracks' predicted projections, capped at ``mono_gate_px``). The conflict is
    about 0 for a true pair or a new hand and large for a "ghost" that joins two different tracked hands;
    only confirmed tracks (``min_track_frames`` triangulated frames) count. A globally optimal assignment
    (Hungarian, with "unpaired" options) keeps a pair only when its cost is below ``cross_view_gate_px``:
@@ -71,7 +73,7 @@ Method, per frame ``t``:
    camera's detection and the other camera's detection of it lies free (its pair cost was above
    ``cross_view_gate_px``, or it was released) gets that detection when the pair costs at most ``fill_gate_px``,
    triangulates within the track gate of the hand's nearest triangulated frame, and its two views do not look like
-   two hands (world landmarks agreeing less than ``fill_min_world_agreement`` and labels differing).
+   two hands (world landmarks agreeing less than ``two_hands_world_agreement`` and labels differing).
 8. Hands seen by one camera only (``one_view_tracks``, :mod:`hands3d.association.one_view`): the detections
    no track took, linked per camera over time; a tracklet of ``one_view_min_frames`` or more is a hand of its
    own (cut where it moves from one person to the other), its person from its size-estimated forearm anchor (with

@@ -13,7 +13,8 @@ one view, and that frame's views are split between a hand and nothing.
   ``track_gate_max_mm``) of the hand's nearest triangulated frame (median joint distance): the hand is where the
   pair puts it;
 - its two views do not look like two different hands: MediaPipe's world landmarks agreeing less than
-  ``fill_min_world_agreement`` (:func:`hands3d.association.repair.world_agreement`) and labels differing, both;
+  ``two_hands_world_agreement`` and labels differing, both (:func:`hands3d.association.pairing.look_like_two_hands`,
+  the candidates' ``two_hands``);
 - it is the cheapest such pair of that hand-frame and of that free detection.
 
 It runs before the hands seen by one camera only are linked (:mod:`hands3d.association.one_view`): a detection
@@ -31,9 +32,8 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from hands3d.association.pairing import StereoCandidates, labels_differ
+from hands3d.association.pairing import StereoCandidates
 from hands3d.association.params import AssociationParams
-from hands3d.association.repair import world_agreement
 from hands3d.association.tracks import Track, nanmedian_last, nearest_index
 from hands3d.association.views import ViewDetections
 
@@ -91,11 +91,8 @@ def fill_missing_views(groups: Sequence[Sequence[Track]], views: Sequence[ViewDe
         d = np.linalg.norm(cand.points[pick[at]] - joints[k], axis=-1)
         near[at] = nanmedian_last(np.where(np.isfinite(d), d, np.nan)) <= gate
     pick, group, frame = pick[near], group[near], frame[near]
-    if params.fill_min_world_agreement is not None and pick.size:
-        agreement = world_agreement(list(views[:2]), cand.row_a[pick], cand.row_b[pick])
-        mixed = labels_differ(views[0], views[1], cand.row_a[pick], cand.row_b[pick])
-        alike = ~((agreement < params.fill_min_world_agreement) & mixed)  # NaN world landmarks: nothing against
-        pick, group, frame = pick[alike], group[alike], frame[alike]
+    alike = ~cand.two_hands[pick]  # without world landmarks: nothing against
+    pick, group, frame = pick[alike], group[alike], frame[alike]
     if pick.size == 0:
         return []
     free_view = np.where(from_a[pick], 1, 0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import pandas as pd
@@ -12,6 +13,7 @@ from hands3d.association.tracks import nanmedian_last
 from hands3d.association.views import ViewDetections
 from hands3d.geometry.handedness import chirality
 from hands3d.geometry.triangulation import triangulate
+from hands3d.reconstruction.mediapipe_shape import mediapipe_directions
 from hands3d.skeleton import N_LANDMARKS
 
 PALM_MCPS = (5, 9, 13, 17)
@@ -22,10 +24,11 @@ class StereoCandidates:
     """Every (camera-1 detection, camera-2 detection) pair of the same frame, triangulated.
 
     row_a, row_b: (P,) detection rows; frame: (P,); points: (P, 21, 3); cost: (P,) median landmark
-    reprojection error px (inf if inadmissible); side_vote: (P,) in [-1, 1], the clipped
-    :func:`hands3d.geometry.handedness.chirality` of the triangulated hand (> 0 right), times
-    ``mixed_label_side_weight`` when the two views' MediaPipe labels disagree.
-    bounds: frame -> (start, stop) slice of the frame's pairs.
+    reprojection error px (inf if inadmissible), plus ``two_hands_penalty_px`` where two_hands; side_vote: (P,) in
+    [-1, 1], the clipped :func:`hands3d.geometry.handedness.chirality` of the triangulated hand (> 0 right), times
+    ``mixed_label_side_weight`` when the two views' MediaPipe labels disagree; two_hands: (P,) bool, an admissible
+    pair whose two views look like two different hands (:func:`look_like_two_hands` with
+    ``two_hands_world_agreement``). bounds: frame -> (start, stop) slice of the frame's pairs.
     """
 
     row_a: np.ndarray
@@ -34,6 +37,7 @@ class StereoCandidates:
     points: np.ndarray
     cost: np.ndarray
     side_vote: np.ndarray
+    two_hands: np.ndarray
     bounds: dict[int, tuple[int, int]]
 
 
@@ -42,6 +46,36 @@ def labels_differ(view_a: ViewDetections, view_b: ViewDetections, row_a: np.ndar
     """(P,) bool per pair (detection row_a[p] of view_a, row_b[p] of view_b): their MediaPipe labels are opposite
     (an unknown label, 0, differs from nothing)."""
     return view_a.label[row_a] * view_b.label[row_b] < 0
+
+
+def world_agreement(views: Sequence[ViewDetections], row_a: np.ndarray, row_b: np.ndarray) -> np.ndarray:
+    """(P,) per pair (detection row_a[p] of view 0, row_b[p] of view 1), how well the two views' MediaPipe world
+    landmarks agree on the hand's shape and orientation in the world: the median over the 20 bones of the dot
+    product of the bone's direction from each view
+    (:func:`hands3d.reconstruction.mediapipe_shape.mediapipe_directions`), 1 for the same directions; NaN without
+    world landmarks. The two views of one hand agree (median 0.8 on rendered sessions); two different hands do
+    not (median 0)."""
+    if views[0].world is None or views[1].world is None or row_a.size == 0:
+        return np.full(row_a.size, np.nan)
+    a = mediapipe_directions(views[0].world[row_a], views[0].pixels[row_a], views[0].camera)
+    b = mediapipe_directions(views[1].world[row_b], views[1].pixels[row_b], views[1].camera)
+    return nanmedian_last(np.sum(a * b, axis=-1))
+
+
+def look_like_two_hands(view_a: ViewDetections, view_b: ViewDetections, row_a: np.ndarray, row_b: np.ndarray,
+                        max_agreement: float | None) -> np.ndarray:
+    """(P,) bool per pair: its two views look like two different hands, both signs at once: their MediaPipe labels
+    differ (:func:`labels_differ`) and their world landmarks agree less than `max_agreement`
+    (:func:`world_agreement`). Either sign alone is common in true pairs (on development seeds 1-24, of the pairs
+    under the pairing gate: labels differ in 17 % of true pairs and 87 % of pairs of two hands; world agreement
+    below 0.2 in 6 % and 65 %; both in 2.3 % and 56 %). False without world landmarks or with `max_agreement` None.
+    """
+    out = np.zeros(row_a.size, dtype=bool)
+    if max_agreement is None:
+        return out
+    mixed = np.flatnonzero(labels_differ(view_a, view_b, row_a, row_b))
+    out[mixed] = world_agreement([view_a, view_b], row_a[mixed], row_b[mixed]) < max_agreement
+    return out
 
 
 def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: AssociationParams) -> StereoCandidates:
@@ -54,7 +88,8 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     frame = pairs["frame"].to_numpy(dtype=np.int64)
     n = row_a.size
     if n == 0:
-        return StereoCandidates(row_a, row_b, frame, np.zeros((0, N_LANDMARKS, 3)), np.zeros(0), np.zeros(0), {})
+        return StereoCandidates(row_a, row_b, frame, np.zeros((0, N_LANDMARKS, 3)), np.zeros(0), np.zeros(0),
+                                np.zeros(0, dtype=bool), {})
     pixels = np.stack([view_a.pixels[row_a], view_b.pixels[row_b]], axis=2)  # (P, 21, 2, 2)
     result = triangulate(pixels.reshape(n * N_LANDMARKS, 2, 2), None, [view_a.camera, view_b.camera],
                          refine=False)
@@ -67,6 +102,12 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     admissible = (n_good >= params.min_landmarks) & (palm >= params.min_palm_mm) & (palm <= params.max_palm_mm)
     admissible &= np.isfinite(median_error)
     cost = np.where(admissible, median_error, np.inf)
+    # a pair whose views look like two hands costs more: on development seeds 1-24, with 5 px, hand-frames matching
+    # no true hand 86 -> 57 and matching one 6331 -> 6357 (whole workflow)
+    two_hands = np.zeros(n, dtype=bool)
+    ok = np.flatnonzero(admissible)
+    two_hands[ok] = look_like_two_hands(view_a, view_b, row_a[ok], row_b[ok], params.two_hands_world_agreement)
+    cost[two_hands] += params.two_hands_penalty_px
     starts = np.flatnonzero(np.r_[True, frame[1:] != frame[:-1]])
     stops = np.r_[starts[1:], n]
     bounds = {int(frame[s]): (int(s), int(e)) for s, e in zip(starts, stops)}
@@ -77,7 +118,7 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     # labels, 88 % with disagreeing ones: weak evidence, but a hand that one view mislabels most of the time
     # otherwise casts almost no vote.)
     side_vote[labels_differ(view_a, view_b, row_a, row_b)] *= params.mixed_label_side_weight
-    return StereoCandidates(row_a, row_b, frame, points, cost, side_vote, bounds)
+    return StereoCandidates(row_a, row_b, frame, points, cost, side_vote, two_hands, bounds)
 
 
 def median_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -19,6 +19,10 @@ class AssociationParams(Settings, section="association"):
     min_palm_mm: float = 40.0  # triangulated wrist-to-MCP median length, plausible range
     max_palm_mm: float = 160.0
     handedness_prior_weight_px: float = 1.0  # cost added when the two views' MediaPipe labels disagree
+    two_hands_world_agreement: float | None = 0.2  # a pair whose views' labels differ and whose MediaPipe world
+    # landmarks agree less than this looks like two hands: it costs two_hands_penalty_px more and never fills a
+    # missing view (None: no such test)
+    two_hands_penalty_px: float = 5.0
     conflict_weight: float = 0.5  # weight of the 2D track-conflict term (px per px)
     min_detection_score: float = 0.0  # detections with a lower handedness_score are ignored
     # tracks in 3D
@@ -59,8 +63,6 @@ class AssociationParams(Settings, section="association"):
     # of pairs held 6 ghosts and no true hand)
     fill_gate_px: float = 25.0  # a hand-frame held by one view gets the other view's free detection when their pair
     # costs at most this and triangulates near the hand (0: never)
-    fill_min_world_agreement: float | None = 0.2  # ... unless its two views' MediaPipe world landmarks agree less
-    # than this and their labels differ (two hands, not one; None: no such condition)
     same_hand_max_overlap: float | None = 0.1  # two stereo hands of one person and side sharing at most this
     # share of their triangulated frames (of the shorter's) are one hand (None: never joined)
     one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own

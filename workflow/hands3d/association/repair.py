@@ -37,11 +37,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hands3d.association.pairing import StereoCandidates, labels_differ
+from hands3d.association.pairing import StereoCandidates, labels_differ, world_agreement
 from hands3d.association.params import AssociationParams
-from hands3d.association.tracks import Track, nanmedian_last
+from hands3d.association.tracks import Track
 from hands3d.association.views import ViewDetections
-from hands3d.reconstruction.mediapipe_shape import mediapipe_directions
 
 log = logging.getLogger(__name__)
 
@@ -259,20 +258,6 @@ def repair_groups(groups: list[list[Track]], views: list[ViewDetections], cand: 
              repair.relabelled[0], repair.relabelled[1],
              sum(int(((b >= 0) & (lab < 0)).sum()) for b, lab in zip(before, labels)), len(out), len(groups))
     return out
-
-
-def world_agreement(views: list[ViewDetections], row_a: np.ndarray, row_b: np.ndarray) -> np.ndarray:
-    """(P,) per pair (detection row_a[p] of view 0, row_b[p] of view 1), how well the two views' MediaPipe world
-    landmarks agree on the hand's shape and orientation in the world: the median over the 20 bones of the dot
-    product of the bone's direction from each view
-    (:func:`hands3d.reconstruction.mediapipe_shape.mediapipe_directions`), 1 for the same directions; NaN without
-    world landmarks. The two views of one hand agree (median 0.8 on rendered sessions); two different hands do
-    not (median 0)."""
-    if views[0].world is None or views[1].world is None or row_a.size == 0:
-        return np.full(row_a.size, np.nan)
-    a = mediapipe_directions(views[0].world[row_a], views[0].pixels[row_a], views[0].camera)
-    b = mediapipe_directions(views[1].world[row_b], views[1].pixels[row_b], views[1].camera)
-    return nanmedian_last(np.sum(a * b, axis=-1))
 
 
 def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: StereoCandidates, ratio: float,
