@@ -178,7 +178,7 @@ def _join_same_hands(groups: list[list[Track]], persons: list[int], sides: list[
         if rows.size and frames.size:
             f = table["frame"].to_numpy()[rows]
             distance[rows] = np.abs(frames[nearest_index(frames, f)] - f)
-    table["group"] = [number[owner[g]] for g in table["group"]]
+    table["group"] = np.array([number[o] for o in owner])[table["group"].to_numpy()]
     table["distance"] = distance
     table = table.sort_values("distance", kind="stable").drop_duplicates(["frame", "view", "group"])
     kept = [tuple(int(x) for x in r) for r in table[["frame", "view", "detection", "group"]].itertuples(index=False)]
