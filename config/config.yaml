@@ -134,8 +134,9 @@ association:
   two_hands_world_agreement: 0.2    # a pair whose views' labels differ and whose MediaPipe world landmarks agree
                                     # less than this (median bone-direction dot product) looks like two hands ...
   two_hands_penalty_px: 5.0    # ... and costs this much more (development seeds 1-24: hand-frames matching no
-                               # true hand 86 -> 57, matching one 6331 -> 6357); such a pair never fills a missing
-                               # view either (fill_gate_px); null above: no such test
+                               # true hand 86 -> 57, matching one 6331 -> 6357; fresh seeds 4000-4029: no fewer
+                               # ghosts, +22 matched, README "Scenario benchmark"); such a pair never fills a
+                               # missing view either (fill_gate_px); null above: no such test
   conflict_weight: 0.5    # weight of the 2D track-conflict term (px per px)
   min_detection_score: 0.0    # detections with a lower handedness_score are ignored
   # tracks in 3D
