@@ -114,6 +114,7 @@ from hands3d.association.tracks import (
     resolve_overlaps,
     same_stereo_hands,
     stitch_tracks,
+    triangulated_frames,
 )
 from hands3d.association.views import ViewDetections, empty_tracks, load_views
 from hands3d.geometry.camera import Camera
@@ -170,8 +171,7 @@ def _join_same_hands(groups: list[list[Track]], persons: list[int], sides: list[
     log.info("association: %d stereo hands of the same person and side that never coexist joined into %d",
              len(groups), len(roots))
     table = pd.DataFrame(records, columns=["frame", "view", "detection", "group"])
-    stereo = [np.unique(np.concatenate([np.asarray(tr.stereo_frames, dtype=np.int64) for tr in g]))
-              for g in groups]
+    stereo = [triangulated_frames(g) for g in groups]
     distance = np.zeros(len(table), dtype=np.int64)
     for g, frames in enumerate(stereo):
         rows = np.flatnonzero(table["group"].to_numpy() == g)

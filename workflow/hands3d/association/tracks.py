@@ -20,7 +20,8 @@ from hands3d.geometry.projection import project
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Track", "assign", "stitch_tracks", "merge_overlapping", "nanmedian_last", "hand_frames", "nearest_index"]
+__all__ = ["Track", "assign", "stitch_tracks", "merge_overlapping", "nanmedian_last", "hand_frames", "nearest_index",
+           "triangulated_frames"]
 
 _BIG = 1e9
 
@@ -176,6 +177,12 @@ def hand_frames(group: Sequence[Track]) -> np.ndarray:
     return np.unique([f for tr in group for f, _, _ in tr.observations]).astype(np.int64)
 
 
+def triangulated_frames(group: Sequence[Track]) -> np.ndarray:
+    """The sorted unique frames in which a hand (group of tracklets) was triangulated (empty for none)."""
+    return np.unique(np.concatenate([np.asarray(tr.stereo_frames, dtype=np.int64) for tr in group]
+                                    + [np.zeros(0, dtype=np.int64)]))
+
+
 def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_frames: int, gate_mm: float,
                   speed_mm: float, min_side_evidence: float, stereo_overlap: bool = False) -> list[list[int]]:
     """Join tracklets of the same hand separated by a gap, globally (Hungarian on ends x starts).
@@ -235,8 +242,7 @@ def same_stereo_hands(groups: Sequence[Sequence[Track]], persons: Sequence[int],
     One person has one left and one right hand: two stereo hands of the same person and side that never coexist
     are one hand, cut in two where the tracker lost it (e.g. at a touch, where the stitch found no gap).
     """
-    stereo = [np.unique(np.concatenate([np.asarray(tr.stereo_frames, dtype=np.int64) for tr in g]))
-              if g else np.zeros(0, np.int64) for g in groups]
+    stereo = [triangulated_frames(g) for g in groups]
     order = sorted(range(len(groups)), key=lambda k: (stereo[k][0] if stereo[k].size else np.inf, k))
     owner = list(range(len(groups)))
     held: dict[int, np.ndarray] = {}  # hand (root group) -> its triangulated frames so far
@@ -363,7 +369,7 @@ def release_unverified(groups: Sequence[Sequence[Track]], used: Sequence[np.ndar
         return 0
     released = 0
     for group in groups:
-        stereo = np.unique(np.concatenate([np.asarray(tr.stereo_frames, dtype=np.int64) for tr in group]))
+        stereo = triangulated_frames(group)
         if stereo.size == 0:
             continue
         for tr in group:
