@@ -256,6 +256,7 @@ mono:
                                  # (a detection of another hand, an unpredictable motion); null: keep all
   shape_sigma_mm: 25.0           # MediaPipe world-landmark bone directions; null: not used
   from_failed_stereo: true       # also hand-frames seen by two views whose stereo result failed the filters
+                                 # (from the view that fits the track best): +0-3 % recall, no more ghosts
   depth_sigma_mm: 8.0            # measured error of a one-view landmark along its ray next to a stereo frame ...
   depth_sigma_growth_mm: 5.0     # ... growing by this much per frame from the track's nearest stereo frame
   from_size: false               # true: further from stereo, or in a track never seen in stereo, depth from
@@ -265,7 +266,13 @@ mono:
   size_sigma_person: 0.08        # come from: the track's stereo frames, the person's other hand, the
   size_sigma_session: 0.12       # session's other hands, MediaPipe's world landmarks (README "One-view hands")
   size_sigma_mediapipe: 0.2
-                                 # (from the view that fits the track best): +0-3 % recall, no more ghosts
+  from_body: true                # one-view hand-frames the stereo prediction did not place (however far from
+                                 # stereo) whose person's body another camera sees (persons first): depth from
+                                 # the body's wrist there, triangulated with the hand's wrist, combined with the
+                                 # size's (README "One-view hands at a body's wrist"); no bodies: no effect
+  body_wrist_sigma_px: 15.0      # noise of a body's wrist as the hand's wrist (its depth_sigma_mm; measured on
+                                 # Demo_SinglePerson, reported on Demo_MultiPerson)
+  body_wrist_gate_px: 20.0       # a wrist triangulation reprojecting worse is not used; null: every one
 
 # Short gaps of a track between two reconstructed frames are filled by linear interpolation
 # (method "interpolated", n_views 0, no reprojection error). No other hand-frame is made up.

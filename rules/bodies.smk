@@ -29,7 +29,8 @@ rule identify_persons:
         calibrations=calibration_files,
         inputs="results/{session}/inputs.json",
     output:
-        "results/{session}/persons.parquet",
+        persons="results/{session}/persons.parquet",
+        wrists="results/{session}/body_wrists.parquet",
     params:
         cameras=lambda wc: cameras_of(wc.session),
         body_identity=config["body_identity"],

@@ -129,6 +129,13 @@ def persons_file(wildcards):
     return f"results/{wildcards.session}/persons.parquet"
 
 
+def body_wrists_file(wildcards):
+    """The session's persons' wrists in every view (one-view hands' depth), or nothing with the body stage off."""
+    if not config["bodies"]["enabled"]:
+        return []
+    return f"results/{wildcards.session}/body_wrists.parquet"
+
+
 def body_files(wildcards):
     """The bodies table of each camera of the session, in sheet order, or nothing with the body stage off."""
     if not config["bodies"]["enabled"]:

@@ -10,6 +10,7 @@ rule triangulate_hands:
         calibrations=calibration_files,
         inputs="results/{session}/inputs.json",
         refined_calibration=refined_calibration_file,
+        wrists=body_wrists_file,
     output:
         hands3d="results/{session}/hands3d.parquet",
         raw="results/{session}/hands3d_raw.parquet",

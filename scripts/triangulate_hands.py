@@ -11,7 +11,10 @@ log_to_file(snakemake.log[0])
 session = load_session(snakemake)
 cameras = cameras_in_use(session.cameras, snakemake.input.refined_calibration)  # the refined ones, if any
 params = ReconstructionParams.from_sections({s: getattr(snakemake.params, s) for s in SECTIONS})
-result = reconstruct_session(session.landmarks, read_table(snakemake.input.tracks, "tracks"), cameras, params)
+# persons first: the persons' wrists in every view, the depth of one-view hands (mono.from_body)
+wrists = read_table(snakemake.input.wrists, "body_wrists") if snakemake.input.wrists else None
+result = reconstruct_session(session.landmarks, read_table(snakemake.input.tracks, "tracks"), cameras, params,
+                             wrists)
 meta = {**session.metadata, "params": params.to_sections(),
         "bone_lengths_mm": {str(k): v for k, v in result.bone_lengths.items()}}
 write_table(result.hands3d, snakemake.output.hands3d, "hands3d", meta)

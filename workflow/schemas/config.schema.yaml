@@ -233,6 +233,9 @@ properties:
       size_sigma_person: {type: number, exclusiveMinimum: 0, default: 0.08}
       size_sigma_session: {type: number, exclusiveMinimum: 0, default: 0.12}
       size_sigma_mediapipe: {type: number, exclusiveMinimum: 0, default: 0.2}
+      from_body: {type: boolean, default: true}
+      body_wrist_sigma_px: {type: number, exclusiveMinimum: 0, default: 15.0}
+      body_wrist_gate_px: {type: [number, "null"], exclusiveMinimum: 0, default: 20.0}
     additionalProperties: false
   interpolation:
     type: object

@@ -43,16 +43,18 @@ import pandas as pd
 from hands3d.association.associate import AssociationParams, associate, empty_tracks
 from hands3d.association.body_identity import match_tracklets, triangulate_bodies
 from hands3d.association.tracks import nanmedian_last
-from hands3d.body_skeleton import HIPS, N_BODY_LANDMARKS, SHOULDERS
+from hands3d.body_skeleton import HIPS, N_BODY_LANDMARKS, SHOULDERS, WRISTS
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import project
 from hands3d.geometry.triangulation import triangulate
+from hands3d.io.tables import conform, empty_table
 from hands3d.settings import Settings
 from hands3d.skeleton import N_LANDMARKS
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BodyIdentityParams", "BodyPersons", "associate_with_bodies", "body_persons", "confirmed_bodies"]
+__all__ = ["BodyIdentityParams", "BodyPersons", "associate_with_bodies", "body_persons", "body_wrists",
+           "confirmed_bodies", "persons_tables"]
 
 SIDES = ("Left", "Right")
 #: body joints a hand may touch: elbows, wrists and the pose's hand points
@@ -315,10 +317,55 @@ def _strict_rows(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera
 def confirmed_bodies(bodies: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
                      params: BodyIdentityParams) -> pd.DataFrame:
     """The persons table: camera, body, person of every body tracklet (person -1: not a confirmed person)."""
+    return persons_tables(bodies, cameras, params)[0]
+
+
+def persons_tables(bodies: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
+                   params: BodyIdentityParams) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The persons table (:func:`confirmed_bodies`) and the body_wrists table (:func:`body_wrists`) of a session.
+
+    bodies: camera name -> bodies table, for every camera in `cameras`.
+    """
     persons = body_persons(bodies, cameras, params)
     rows = [(cameras[v].name, body, p) for (v, body), p in sorted(persons.person.items())]
-    return pd.DataFrame(rows, columns=["camera", "body", "person"]).astype(
+    table = pd.DataFrame(rows, columns=["camera", "body", "person"]).astype(
         {"camera": object, "body": "int16", "person": "int8"})
+    return table, body_wrists(persons, bodies, cameras, params)
+
+
+def body_wrists(persons: BodyPersons, bodies: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
+                params: BodyIdentityParams) -> pd.DataFrame:
+    """The body_wrists table: every person's wrists in every view that sees the body (frame, person, side,
+    camera, x, y raw px), for the depth of hands that one camera sees (:mod:`hands3d.reconstruction.body_wrists`).
+
+    The side is the person's, as the views agree (a view that saw the body the other way round has its wrist
+    labels swapped, as its hands' sides are, step 3 of the module docstring); a view left out of the body-frame
+    (it disagrees with the others) or a wrist seen with visibility below ``min_visibility`` is not listed.
+    Empty where the session has no person.
+    """
+    out = []
+    frames = persons.keys["frame"].to_numpy()
+    person = persons.keys["person"].to_numpy()
+    for v, camera in enumerate(cameras):
+        table = bodies.get(camera.name)
+        seen = np.flatnonzero((persons.body[:, v] >= 0) & persons.inlier[:, v])
+        if table is None or table.empty or seen.size == 0:
+            continue
+        wrists = table[table["landmark"].isin(list(WRISTS.values()))
+                       & (table["visibility"] >= params.min_visibility)]
+        for side, landmark in WRISTS.items():
+            other = WRISTS[SIDES[1 - SIDES.index(side)]]
+            # the view's own label of this side's wrist: the other one where the view saw the body swapped
+            want = pd.DataFrame({"frame": frames[seen], "body": persons.body[seen, v],
+                                 "landmark": np.where(persons.swapped[seen, v], other, landmark),
+                                 "person": person[seen]})
+            found = want.merge(wrists[["frame", "body", "landmark", "x", "y"]], on=["frame", "body", "landmark"])
+            out.append(found.assign(side=side, camera=camera.name))
+    columns = ["frame", "person", "side", "camera", "x", "y"]
+    if not out:
+        return empty_table("body_wrists")
+    table = pd.concat(out, ignore_index=True)[columns].sort_values(columns[:4], kind="stable")
+    return conform(table, "body_wrists")
 
 
 def associate_with_bodies(landmarks: Mapping[str, pd.DataFrame], bodies: Mapping[str, pd.DataFrame],

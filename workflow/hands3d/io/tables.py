@@ -38,6 +38,9 @@ SCHEMAS: dict[str, dict[str, str]] = {
     "persons": {
         "camera": "object", "body": "int16", "person": "int8",
     },
+    "body_wrists": {  # each person's wrists in every view that sees the body, sides as the views agree
+        "frame": "int32", "person": "int8", "side": "object", "camera": "object", "x": "float64", "y": "float64",
+    },
     "tracks": {
         "frame": "int32", "camera": "object", "detection": "int8",
         "hand_id": "int32", "person": "int8", "side": "object",
@@ -67,6 +70,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
 UNITS: dict[str, dict[str, str]] = {
     "landmarks": {"x": "px", "y": "px", "z": "mediapipe relative depth", "wx": "m", "wy": "m", "wz": "m"},
     "bodies": {"x": "px", "y": "px", "z": "mediapipe relative depth", "wx": "m", "wy": "m", "wz": "m"},
+    "body_wrists": {"x": "px", "y": "px"},
     "hands3d": {"X": "mm", "Y": "mm", "Z": "mm", "reprojection_error_px": "px",
                 "depth_sigma_mm": "mm"},  # world frame of the calibration
     "reprojection_errors": {"reprojection_error_px": "px"},

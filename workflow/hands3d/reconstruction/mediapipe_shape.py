@@ -39,6 +39,22 @@ def mediapipe_directions(world_m: np.ndarray, pixels: np.ndarray, camera: Camera
     return d_cam @ camera.R  # R^T d for row vectors: camera -> world
 
 
+def image_shape(pixels: np.ndarray, image_depth: np.ndarray, camera: Camera) -> np.ndarray:
+    """A hand's shape from MediaPipe's image landmarks alone, in the convention of its world landmarks.
+
+    For hands without world landmarks (MediaPipe Holistic's): pixels (H, 21, 2) raw, image_depth (H, 21) the
+    relative depth in pixels (MediaPipe's z has the scale of x). At unit depth, weak perspective, the hand is
+    (x, y, z / f) in normalised units; centred and turned back from the ray through its centre onto the optical
+    axis, as MediaPipe's world landmarks are. Returns (H, 21, 3) in arbitrary units (a shape: directions and
+    ratios, no size), NaN where missing.
+    """
+    xy = undistort_normalized(pixels, camera)
+    cam = np.concatenate([xy, (np.asarray(image_depth, dtype=np.float64) / float(camera.K[0, 0]))[..., None]],
+                         axis=-1)
+    cam = cam - np.nanmean(cam, axis=1, keepdims=True)
+    return np.einsum("hyx,hly->hlx", rays_through_centres(pixels, camera), cam)  # R^T: ray -> optical axis
+
+
 def _rotation_from_z(target: np.ndarray) -> np.ndarray:
     """(H, 3) unit vectors -> (H, 3, 3) the smallest rotations taking (0, 0, 1) onto them (Rodrigues)."""
     z = np.array([0.0, 0.0, 1.0])

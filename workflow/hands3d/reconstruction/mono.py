@@ -28,9 +28,10 @@ import numpy as np
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import undistort_normalized
 from hands3d.handframes import view_distances
+from hands3d.reconstruction.body_wrists import at_body_depth, wrist_from_bodies
 from hands3d.reconstruction.bones import per_hand_frame
 from hands3d.reconstruction.handfit import HandTerms, fit_hands
-from hands3d.reconstruction.mediapipe_shape import mediapipe_directions
+from hands3d.reconstruction.mediapipe_shape import image_shape, mediapipe_directions
 from hands3d.reconstruction.mono_size import fit_from_size, hand_sizes
 from hands3d.reconstruction.params import ReconstructionParams
 from hands3d.reconstruction.state import HandObservations, Hands
@@ -116,8 +117,8 @@ def mono(hands: Hands, obs: HandObservations, cameras: Sequence[Camera], params:
     fitted, view, keep, distance = _fit_views(obs, weights, candidates, complete, points, track_lengths,
                                               list(cameras), params)
     sigma = mono_depth_sigma(distance, params)
-    if params.mono.from_size:
-        _fit_far_from_stereo(obs, weights, candidates, complete, hands, list(cameras), params,
+    if params.mono.from_size or params.mono.from_body:
+        _fit_by_size_and_body(obs, weights, candidates, complete, hands, list(cameras), params,
                              (fitted, view, keep, sigma))
     found = np.flatnonzero(view >= 0)
     used = np.zeros((found.size, len(cameras)), dtype=bool)
@@ -195,17 +196,40 @@ def _fit_views(obs: HandObservations, weights: np.ndarray, candidate_views: np.n
     return out_points, out_view, out_keep, out_distance
 
 
-def _fit_far_from_stereo(obs: HandObservations, weights: np.ndarray, candidates: np.ndarray, complete: np.ndarray,
+def _view_shapes(obs: HandObservations, rows: np.ndarray, view: np.ndarray, cameras: list[Camera]) -> np.ndarray:
+    """(R, 21, 3) the shape of hand-frames `rows` in their views `view` (R,): MediaPipe's world landmarks (m), or
+    where a detection has none (MediaPipe Holistic's hands) the shape of its image landmarks and relative depth
+    (:func:`hands3d.reconstruction.mediapipe_shape.image_shape`, arbitrary scale); NaN where neither."""
+    shapes = obs.world[rows, :, view].copy()
+    if obs.image_depth is None:
+        return shapes
+    missing = ~np.isfinite(shapes).all(axis=(1, 2)) & np.isfinite(obs.image_depth[rows, :, view]).all(axis=1)
+    for v, camera in enumerate(cameras):
+        sel = np.flatnonzero(missing & (view == v))
+        if sel.size:
+            shapes[sel] = image_shape(obs.pixels[rows[sel], :, v], obs.image_depth[rows[sel], :, v], camera)
+    return shapes
+
+
+def _fit_by_size_and_body(obs: HandObservations, weights: np.ndarray, candidates: np.ndarray, complete: np.ndarray,
                          hands: Hands, cameras: list[Camera], params: ReconstructionParams,
                          out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]) -> None:
-    """The one-view hand-frames the stereo prediction cannot reach, solved from their size (in place).
+    """The one-view hand-frames the stereo prediction did not place, solved from their size and their body (in place).
 
-    Hand-frames with a candidate view (candidates (H, V)) but no fit yet, more than `mono.max_frames_from_stereo`
-    frames from their track's nearest complete stereo frame (complete (H,)), or in a track without one: the
-    candidate view with the highest weight, :func:`hands3d.reconstruction.mono_size.fit_from_size`, then the
-    reprojection filters. out: the (points (H, 21, 3), view (H,), keep (H, 21), depth_sigma (H,)) to fill.
+    Hand-frames with a candidate view (candidates (H, V)) but no fit yet, in the candidate view with the highest
+    weight, :func:`hands3d.reconstruction.mono_size.fit_from_size`: with `mono.from_body`, those whose body's
+    wrist another view sees, the depth then combined with the wrist's
+    (:func:`hands3d.reconstruction.body_wrists.at_body_depth`), however near a stereo frame (the body does not
+    rest on the stereo prediction, which fails for a hand swinging fast); with `mono.from_size`, also those
+    more than `mono.max_frames_from_stereo` frames from their track's nearest complete stereo frame (complete
+    (H,)) or in a track without one, from their size alone. Then the reprojection filters. out: the (points
+    (H, 21, 3), view (H,), keep (H, 21), depth_sigma (H,)) to fill.
     """
     points, view, keep, sigma = out
+    mono = params.mono
+    by_body = mono.from_body and obs.body_wrist is not None
+    if not (mono.from_size or by_body):
+        return
     whole = np.isfinite(obs.pixels).all(axis=(1, 3))
     usable = candidates & whole & (view < 0)[:, None]
     rows = np.flatnonzero(usable.any(axis=1))
@@ -214,25 +238,36 @@ def _fit_far_from_stereo(obs: HandObservations, weights: np.ndarray, candidates:
     frames, ids = obs.keys["frame"].to_numpy(), obs.keys["hand_id"].to_numpy()
     _, distance = predict_landmarks(frames[rows], ids[rows], frames[complete], ids[complete],
                                     np.zeros((int(complete.sum()), N_LANDMARKS, 3)))
-    rows = rows[distance > params.mono.max_frames_from_stereo]
-    if rows.size == 0:
-        return
+    far = distance > mono.max_frames_from_stereo
+    if not by_body:
+        rows, far = rows[far], far[far]
     best = np.argmax(np.where(usable[rows], weights[rows], -1.0), axis=1)
+    wrist = np.full((rows.size, 3), np.nan)
+    wrist_sigma = np.full(rows.size, np.nan)
+    if by_body:
+        wrist, wrist_sigma = wrist_from_bodies(obs.pixels[rows, 0, best], obs.body_wrist[rows], best, cameras,
+                                               mono.body_wrist_sigma_px, mono.body_wrist_gate_px)
+    at_wrist = np.isfinite(wrist).all(axis=1)
     lengths, source = hand_sizes(obs.keys, hands.lengths, obs.world)
-    world = obs.world[rows, :, best]  # (R, 21, 3)
-    has = np.flatnonzero(np.isfinite(lengths[rows]).all(axis=1) & np.isfinite(world).all(axis=(1, 2)))
-    rows, best = rows[has], best[has]
+    world = _view_shapes(obs, rows, best, cameras)  # (R, 21, 3)
+    # a hand needs its lengths and a start: a shape, or its body's wrist; near stereo, or without from_size,
+    # only the hands at a body's wrist
+    has = np.isfinite(lengths[rows]).all(axis=1) & (np.isfinite(world).all(axis=(1, 2)) | at_wrist)
+    has &= at_wrist | (far & mono.from_size)
+    has = np.flatnonzero(has)
+    rows, best, wrist, wrist_sigma = rows[has], best[has], wrist[has], wrist_sigma[has]
     if rows.size == 0:
         return
     w = np.zeros((rows.size, len(cameras)))
     w[np.arange(rows.size), best] = weights[rows, best]
     pixels = obs.pixels[rows]
-    fitted, stated = fit_from_size(pixels, w, world[has], lengths[rows], source[rows], best,
-                                   cameras, params)
+    fitted, stated = fit_from_size(pixels, w, world[has], lengths[rows], source[rows], best, cameras, params,
+                                   start=wrist)
+    fitted, stated, placed = at_body_depth(fitted, stated, wrist, wrist_sigma, best, cameras)
     error = view_distances(fitted, pixels, cameras, w > 0)[np.arange(rows.size), :, best]
     passed = filter_landmarks(fitted, error, np.isfinite(error), params.filtering) & np.isfinite(stated)[:, None]
     ok = passed.any(axis=1)
     rows, best = rows[ok], best[ok]
     points[rows], view[rows], keep[rows], sigma[rows] = fitted[ok], best, passed[ok], stated[ok]
-    log.info("mono: %d hand-frames far from stereo solved from their size", rows.size)
-
+    log.info("mono: %d hand-frames solved from their size, %d of them at their body's wrist",
+             rows.size, int(placed[ok].sum()))

@@ -96,14 +96,17 @@ def size_sigmas(params: ReconstructionParams) -> np.ndarray:
 
 
 def fit_from_size(pixels: np.ndarray, weights: np.ndarray, world: np.ndarray, lengths: np.ndarray,
-                  source: np.ndarray, view: np.ndarray, cameras: Sequence[Camera], params: ReconstructionParams
-                  ) -> tuple[np.ndarray, np.ndarray]:
+                  source: np.ndarray, view: np.ndarray, cameras: Sequence[Camera], params: ReconstructionParams,
+                  start: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """One-view hands solved from their size.
 
     pixels: (M, 21, V, 2) raw pixels; weights: (M, V), only the hand-frame's one view nonzero; world:
-    (M, 21, 3) MediaPipe world landmarks (m) of that view; lengths: (M, 28) mm; source: (M,) index into
-    :data:`SIZE_SOURCES`; view: (M,) the view. Returns points (M, 21, 3) world mm and depth_sigma (M,) mm, the
-    stated standard deviation of the hand's depth along the ray through its centre.
+    (M, 21, 3) MediaPipe world landmarks (m) of that view, NaN where it has none (MediaPipe Holistic's hands);
+    lengths: (M, 28) mm; source: (M,) index into :data:`SIZE_SOURCES`; view: (M,) the view; start: (M, 3) world
+    mm or None, a point near the hand (its body's wrist): a hand without world landmarks starts flat on its
+    rays at that point's depth (without `start`, or where it is NaN, it is not solved). Returns points
+    (M, 21, 3) world mm and depth_sigma (M,) mm, the stated standard deviation of the hand's depth along the
+    ray through its centre.
     """
     m = len(view)
     points = np.full((m, N_LANDMARKS, 3), np.nan)
@@ -120,12 +123,19 @@ def fit_from_size(pixels: np.ndarray, weights: np.ndarray, world: np.ndarray, le
         px = pixels[sel, :, v]
         xy = undistort_normalized(px, camera)
         shape = np.einsum("hxy,hly->hlx", rays_through_centres(px, camera), world[sel] * 1000.0)
-        with np.errstate(all="ignore"):
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a hand without a shape (it starts flat, below)
             scale = np.nanmedian(lengths[sel][:, palm] / link_lengths(shape, LINKS[palm]), axis=1)
         t, _, _ = place_shape(xy, shape * scale[:, None, None])
         depth = shape[..., 2] * scale[:, None] + t[:, None, 2]
         cam = np.concatenate([xy * depth[..., None], depth[..., None]], axis=-1)
         initial[sel] = (cam - camera.T) @ camera.R
+        flat = ~np.isfinite(world[sel]).all(axis=(1, 2))
+        if start is not None and flat.any():
+            z = camera.to_camera(start[sel[flat]])[:, 2]
+            cam = np.concatenate([xy[flat] * z[:, None, None], np.repeat(z[:, None, None], N_LANDMARKS, axis=1)],
+                                 axis=-1)
+            initial[sel[flat]] = (cam - camera.T) @ camera.R
         if params.mono.shape_sigma_mm is not None:
             directions[sel] = mediapipe_directions(world[sel], px, camera)
     terms = HandTerms(pixels, weights, lengths, np.full((m, N_LANDMARKS, 3), np.nan), np.ones(m), directions)

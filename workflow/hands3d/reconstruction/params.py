@@ -96,11 +96,19 @@ class MonoParams(Settings, section="mono"):
     size_sigma_person: float = 0.08
     size_sigma_session: float = 0.12
     size_sigma_mediapipe: float = 0.2
+    # one-view hand-frames the stereo prediction did not place, however far from stereo, whose person's body
+    # another camera sees (persons first): the depth also from the body's wrist in those views, triangulated with
+    # the hand's wrist (hands3d.reconstruction.body_wrists), combined with the size's by their uncertainties
+    from_body: bool = True
+    body_wrist_sigma_px: float = 15.0  # noise of a body's wrist as a hand's wrist (measured, real footage)
+    body_wrist_gate_px: float | None = 20.0  # a wrist triangulation reprojecting worse is not used; None: all
 
     def __post_init__(self) -> None:
         self._check("max_frames_from_stereo", _at_least_one, ">= 1")
         for source in ("track", "person", "session", "mediapipe"):
             self._check(f"size_sigma_{source}", _positive, "> 0")
+        self._check("body_wrist_sigma_px", _positive, "> 0")
+        self._check("body_wrist_gate_px", _positive, "> 0", optional=True)
         if not self.prior_sigma_mm > 0 or self.prior_sigma_growth_mm < 0:
             raise ValueError("mono.prior_sigma_mm must be > 0 and mono.prior_sigma_growth_mm >= 0, got "
                              f"{self.prior_sigma_mm}, {self.prior_sigma_growth_mm}")

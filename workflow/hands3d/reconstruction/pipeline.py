@@ -8,7 +8,9 @@ reconstructed hand-frames so far and returns them, extended or refined:
 2. bones (:mod:`hands3d.reconstruction.bones`): per track, 20 bone lengths (and 8 palm distances) from its
    best stereo frames; the stereo hands refined again as whole hands with the bone lengths as soft constraints;
 3. mono (:mod:`hands3d.reconstruction.mono`): tracked hand-frames seen by one confident view, solved with
-   the track's bone lengths, a prior from its nearest stereo frames and MediaPipe's bone directions;
+   the track's bone lengths, a prior from its nearest stereo frames and MediaPipe's bone directions; further
+   from stereo, from the hand's size (:mod:`hands3d.reconstruction.mono_size`) and its body's wrist in the other
+   views (:mod:`hands3d.reconstruction.body_wrists`);
 4. interpolation (:mod:`hands3d.reconstruction.interpolation`): short gaps between two stereo hand-frames;
 5. smoothing (:mod:`hands3d.reconstruction.smoothing`): every track over its runs of consecutive frames,
    bone lengths restored afterwards; the points before it are kept (``hands3d_raw.parquet``);
@@ -80,8 +82,12 @@ class Reconstruction:
 
 
 def reconstruct_session(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame, cameras: Sequence[Camera],
-                        params: ReconstructionParams = ReconstructionParams()) -> Reconstruction:
+                        params: ReconstructionParams = ReconstructionParams(),
+                        wrists: pd.DataFrame | None = None) -> Reconstruction:
     """Every step of :data:`STEPS` that `params` switches on (module docstring).
+
+    wrists: the persons' body wrists per view (:func:`hands3d.reconstruction.body_wrists.body_wrists`), for the
+    one-view hands far from stereo (`mono.from_body`); None: the session has no bodies.
 
     The errors table holds, per landmark and camera, the reprojection error before filtering
     (`stage` = "unfiltered": every view, every point seen by two or more views, triangulated) and
@@ -90,7 +96,7 @@ def reconstruct_session(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFr
     """
     started = time.perf_counter()
     cameras = list(cameras)
-    obs = gather_observations(landmarks, tracks, cameras)
+    obs = gather_observations(landmarks, tracks, cameras, wrists)
     if len(obs) == 0:
         log.info("hands3d: no tracked hand-frame, nothing to reconstruct")
         return Reconstruction(empty_table("hands3d"), empty_table("hands3d"), empty_table("reprojection_errors"), {})
@@ -99,7 +105,8 @@ def reconstruct_session(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFr
         views = np.isfinite(obs.scores).sum(axis=1)
         log.warning("hands3d: %d tracked hand-frames, none reconstructed (seen by two or more views: %d): a "
                     "hand-frame needs two views that pass the filters, or one view near a stereo frame of its "
-                    "track (mono), or mono.from_size", len(obs), int((views >= 2).sum()))
+                    "track (mono), or mono.from_size, or its body's wrist in another view (mono.from_body)", len(obs),
+                    int((views >= 2).sum()))
     raw = hands.raw if hands.raw is not None else hands.points
     hands3d, view_errors = hands_table(hands, hands.points, cameras)
     raw_table, _ = hands_table(hands, raw, cameras)

@@ -10,6 +10,7 @@ import pandas as pd
 
 from hands3d.geometry.camera import Camera
 from hands3d.handframes import key_rows, stack
+from hands3d.reconstruction.body_wrists import wrist_pixels
 from hands3d.skeleton import N_LANDMARKS
 
 #: the per-hand-frame key columns of the reconstruction
@@ -25,12 +26,18 @@ class HandObservations:
     pixels: (H, 21, V, 2) raw pixels, NaN where the view did not see the hand.
     scores: (H, V) detection confidence, NaN where the view did not see the hand.
     world: (H, 21, V, 3) MediaPipe world landmarks (metres), NaN where the view did not see the hand.
+    image_depth: (H, 21, V) MediaPipe's relative depth of each landmark in pixels (its z times the image width;
+        0 at the wrist, smaller nearer the camera), NaN where the view did not see the hand or has no image size.
+    body_wrist: (H, V, 2) raw pixels of the wrist of the hand's person and side in the views that see the body
+        (:mod:`hands3d.reconstruction.body_wrists`), NaN where none; None: the session has no bodies.
     """
 
     keys: pd.DataFrame
     pixels: np.ndarray
     scores: np.ndarray
     world: np.ndarray
+    image_depth: np.ndarray | None = None
+    body_wrist: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.keys)
@@ -43,8 +50,9 @@ class HandObservations:
 
 
 def gather_observations(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame,
-                        cameras: Sequence[Camera]) -> HandObservations:
-    """Stack each track's detections per frame over the cameras (in `cameras` order)."""
+                        cameras: Sequence[Camera], wrists: pd.DataFrame | None = None) -> HandObservations:
+    """Stack each track's detections per frame over the cameras (in `cameras` order); with `wrists` (the table
+    of :func:`hands3d.reconstruction.body_wrists.body_wrists`), each hand-frame's body wrist too."""
     names = [c.name for c in cameras]
     keys = (tracks.groupby(["frame", "hand_id"], sort=True)
             .agg(person=("person", "first"), side=("side", "first")).reset_index())
@@ -52,6 +60,7 @@ def gather_observations(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFr
     pixels = np.full((n_hands, N_LANDMARKS, n_views, 2), np.nan)
     scores = np.full((n_hands, n_views), np.nan)
     world = np.full((n_hands, N_LANDMARKS, n_views, 3), np.nan)
+    image_depth = np.full((n_hands, N_LANDMARKS, n_views), np.nan)
     for v, name in enumerate(names):
         table = landmarks.get(name)
         assigned = tracks[tracks["camera"] == name].drop_duplicates(["frame", "hand_id"])
@@ -60,13 +69,16 @@ def gather_observations(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFr
         joined = table.merge(assigned[["frame", "detection", "hand_id"]], on=["frame", "detection"], how="inner")
         if joined.empty:
             continue
-        view = stack(joined, ["frame", "hand_id"], {"pixels": ["x", "y"], "world": ["wx", "wy", "wz"]},
+        view = stack(joined, ["frame", "hand_id"], {"pixels": ["x", "y"], "world": ["wx", "wy", "wz"], "z": "z"},
                      attributes=["handedness_score"])
         rows = key_rows(keys, view.keys, ["frame", "hand_id"]).astype(int)
         pixels[rows, :, v] = view["pixels"]
         world[rows, :, v] = view["world"]
+        if cameras[v].image_size is not None:
+            image_depth[rows, :, v] = view["z"] * float(cameras[v].image_size[0])
         scores[rows, v] = view.keys["handedness_score"].to_numpy()
-    return HandObservations(keys, pixels, scores, world)
+    return HandObservations(keys, pixels, scores, world, image_depth,
+                            None if wrists is None else wrist_pixels(keys, wrists, cameras))
 
 
 @dataclass(frozen=True)
