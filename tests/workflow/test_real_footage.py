@@ -21,10 +21,14 @@ import pandas as pd
 import pytest
 import yaml
 
+from hands3d.analysis.comparison import finished_run
+from hands3d.analysis.one_view_bodies import VARIANTS, one_view_cases
 from hands3d.evaluation.real_footage import RealMetricParams, pose_reference, score_hands
+from hands3d.handframes import stack_points
 from hands3d.io.calibration import write_opencv_yaml
 from hands3d.io.qualisys import qualisys_cameras
 from hands3d.io.tables import check_schema, read_metadata
+from hands3d.reconstruction.params import SECTIONS, ReconstructionParams
 
 from tinyrun import REPO, copy_run, planned_jobs, snakemake
 
@@ -144,3 +148,30 @@ def test_a_pose2sim_metre_toml_gives_the_same_hands_without_running_mediapipe_ag
     after = pd.read_parquet(workdir / "results" / SESSION / "hands3d.parquet")
     pd.testing.assert_frame_equal(before.drop(columns=["X", "Y", "Z"]), after.drop(columns=["X", "Y", "Z"]))
     np.testing.assert_allclose(after[["X", "Y", "Z"]].to_numpy(), before[["X", "Y", "Z"]].to_numpy(), atol=1e-3)
+
+
+def test_a_hand_left_to_one_camera_is_placed_at_its_body_wrist(persons_first):
+    """Each hand left to one camera for the whole clip (its other views' detections removed, and its body wrist
+    in those views): never in stereo, so without bodies it gets no 3D; with them (mono.from_body, the default)
+    its wrist is triangulated with the pose wrist of the views whose hand detector did not give it, and lands
+    near the hand's own stereo reconstruction from every view (hands3d.analysis.one_view_bodies)."""
+    run = finished_run(persons_first, "config.yaml", SESSION)
+    results = persons_first / "results" / SESSION
+    wrists = pd.read_parquet(results / "body_wrists.parquet")
+    check_schema(wrists, "body_wrists")
+    assert set(wrists["person"]) == {0} and set(wrists["camera"]) == set(CAMERAS)
+    raw = pd.read_parquet(results / "hands3d_raw.parquet")
+    reference = stack_points(raw[raw["method"] == "stereo"], ["frame", "hand_id"])
+    params = ReconstructionParams.from_sections({s: run.config[s] for s in SECTIONS})
+    cases, pooled = one_view_cases(run.landmarks, run.cameras, pd.read_parquet(results / "tracks.parquet"), wrists,
+                                   reference, params, variants={k: VARIANTS[k] for k in ("neither", "body")},
+                                   min_frames=5)
+    neither, body = (cases[cases["variant"] == k] for k in ("neither", "body"))
+    assert len(body) >= 4  # two hands, each seen by several cameras
+    assert (neither["recall"] == 0).all()
+    assert (body["recall"] > 0).sum() >= len(body) // 2
+    along = pooled.loc[pooled["variant"] == "body", "along"].to_numpy()
+    sigma = pooled.loc[pooled["variant"] == "body", "sigma"].to_numpy()
+    # measured on all 100 frames: median 34 mm at 3.3 m (the hand's size alone: 376 mm), 78 % within one sigma
+    assert along.size >= 20 and np.median(np.abs(along)) < 100.0
+    assert 0.4 <= np.mean(np.abs(along) <= sigma) <= 0.98

@@ -45,7 +45,8 @@ class SessionResults:
 @dataclass
 class FinishedRun:
     """One session of a finished run, as its stages after extraction saw it (the cameras with inputs.json's
-    decisions applied), with its ground truth; landmarks may come from another run of the session."""
+    decisions applied), with its ground truth (empty where the sheet names none: real footage); landmarks may come
+    from another run of the session."""
 
     config: dict[str, Any]
     cameras: list[Camera]
@@ -78,7 +79,8 @@ def finished_run(workdir: str | Path, configfile: str | Path, session: str,
         frames={n: read_metadata(path)["video_facts"]["frames"] for n, path in landmark_paths.items()},
         bodies={n: (read_table(results / "bodies" / f"{n}.parquet", "bodies")
                     if (results / "bodies" / f"{n}.parquet").exists() else empty_table("bodies")) for n in names},
-        ground_truth=read_table(workdir / rows["ground_truth"].iloc[0], "ground_truth"),
+        ground_truth=(read_table(workdir / rows["ground_truth"].iloc[0], "ground_truth") if rows["ground_truth"].iloc[0]
+                      else empty_table("ground_truth")),  # real footage: none
     )
 
 
