@@ -18,6 +18,8 @@ pytestmark = pytest.mark.slow
 def test_no_person_and_the_palm_detector_on_every_frame(tiny_reference):
     persons = read_table(tiny_reference / "results" / SESSION / "persons.parquet", "persons")
     assert (persons["person"] < 0).all()
+    # no person, so no body wrist places a one-view hand (mono.from_body): the reconstruction is as before
+    assert read_table(tiny_reference / "results" / SESSION / "body_wrists.parquet", "body_wrists").empty
     for camera in CAMERAS:
         written = read_table(tiny_reference / "results" / SESSION / "landmarks" / f"{camera}.parquet", "landmarks")
         alone, _ = extract_landmarks(tiny_reference / "resources" / "demo" / SESSION / f"{camera}.mp4",

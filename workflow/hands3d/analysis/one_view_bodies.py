@@ -18,7 +18,10 @@ view). Printed per case and variant: the frames the remaining camera detected th
 exists, the fraction of them in which another camera still sees the body's wrist (body_view: what the body
 can place, at most), the fraction of them with 3D (recall), the median mean-joint distance to the reference, the median
 |error| of the wrist's depth along the camera's ray, the fraction whose wrist error along the ray lies within
-+-1 stated depth_sigma_mm, and the median stated sigma.
++-1 stated depth_sigma_mm, and the median stated sigma. Then the physical bound of the size: the median depth
+error of a hand of exactly known shape and size (the stereo hand itself) placed from its exact projections in
+each camera plus independent Gaussian noise of MediaPipe's 2D error here (the stereo hands' median reprojection
+error as a per-axis standard deviation), :func:`hands3d.analysis.one_view_study.physical_bound`.
 
     python -m hands3d.analysis.one_view_bodies --workdir RUN --session singleperson
 """
@@ -33,6 +36,7 @@ import numpy as np
 import pandas as pd
 
 from hands3d.analysis.comparison import finished_run
+from hands3d.analysis.one_view_study import physical_bound
 from hands3d.analysis.run_cli import run_parser
 from hands3d.geometry.camera import Camera
 from hands3d.handframes import stack_hands3d, stack_points
@@ -134,6 +138,13 @@ def main() -> None:
     params = ReconstructionParams.from_sections({s: run.config[s] for s in SECTIONS})
     table, p = one_view_cases(run.landmarks, run.cameras, tracks, wrists, reference, params,
                               min_frames=args.min_frames)
+    errors = read_table(f"{results}/reprojection_errors.parquet", "reprojection_errors")
+    stereo_rows = errors[errors["stage"] == "filtered"].merge(
+        raw.loc[raw["method"] == "stereo", ["frame", "hand_id"]].drop_duplicates(), on=["frame", "hand_id"])
+    # the median of a 2D Gaussian error's length is sqrt(2 ln 2) sigma
+    noise = float(np.nanmedian(stereo_rows["reprojection_error_px"])) / np.sqrt(2.0 * np.log(2.0))
+    whole = np.isfinite(reference.points).all(axis=(1, 2))
+    bounds = [physical_bound(reference.points[whole], camera, noise) for camera in run.cameras]
     with pd.option_context("display.width", 200, "display.float_format", "{:.3f}".format):
         print(f"session {args.session}: each hand left to one camera for the whole session (its other views and "
               "their body wrists of that side removed)")
@@ -145,6 +156,8 @@ def main() -> None:
             median_body_view=("body_view", "median"), median_wrist_depth_mm=("wrist_depth_mm", "median"),
             within_min=("within_1_sigma", "min"),
             within_max=("within_1_sigma", "max")).to_string())
+        print(f"\nphysical bound of the size (exact hand, exact projections + {noise:.1f} px per axis): median depth "
+              f"error {', '.join(f'{c.name} {b:.0f} mm' for c, b in zip(run.cameras, bounds))}")
         if len(p):
             print("\nall one-view hand-frames pooled: wrist depth error along the ray")
             print(p.groupby("variant", sort=False).apply(lambda g: pd.Series({

@@ -87,15 +87,14 @@ def score_hidden(hands, hidden: int, truth, cameras: Sequence[Camera], detected_
             "median_sigma_mm": float(np.nanmedian(sigma[one_view])) if one_view.any() else np.nan}
 
 
-def physical_bound(truth, cameras: Sequence[Camera], sigma_px: float, seed: int = 0) -> float:
-    """Median |depth error| (mm) of the placement of the TRUE hands from their exact projections in camera 1 plus
-    N(0, sigma_px) per axis: what a one-view method could reach with a perfectly known hand and MediaPipe's
-    noise, were that noise independent between landmarks."""
-    camera = cameras[0]
+def physical_bound(points: np.ndarray, camera: Camera, sigma_px: float, seed: int = 0) -> float:
+    """Median |depth error| (mm) of the placement of the TRUE hands `points` (N, 21, 3) from their exact
+    projections in `camera` plus N(0, sigma_px) per axis: what a one-view method could reach with a perfectly
+    known hand and MediaPipe's noise, were that noise independent between landmarks."""
     rng = np.random.default_rng(seed)
-    pixels = project(truth.points, camera)
+    pixels = project(points, camera)
     noisy = undistort_normalized(pixels + rng.normal(0.0, sigma_px, pixels.shape), camera)
-    in_camera = camera.to_camera(truth.points)
+    in_camera = camera.to_camera(points)
     centre = in_camera.mean(axis=1)
     t, _, _ = place_shape(noisy, in_camera - centre[:, None])
     return float(np.nanmedian(np.abs(t[:, 2] - centre[:, 2])))
@@ -165,7 +164,7 @@ def main() -> None:
     oracle = associate_oracle(landmarks, cameras, run.ground_truth)
     n_frames = int(truth.keys["frame"].max()) + 1
     noise = mediapipe_noise_px(landmarks, oracle, truth, cameras)
-    bound = physical_bound(truth, cameras, noise)
+    bound = physical_bound(truth.points, cameras[0], noise)
     rows, errors = [], []
     for variant, start in (("whole", 0), ("late", int(args.late_from * n_frames))):
         for hidden in sorted(oracle["hand_id"].unique()):
