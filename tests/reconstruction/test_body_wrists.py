@@ -15,7 +15,7 @@ from hands3d.association.persons import BodyIdentityParams, associate_with_bodie
 from hands3d.body_skeleton import MIRROR, N_BODY_LANDMARKS, WRISTS
 from hands3d.geometry.projection import project
 from hands3d.io.tables import check_schema, conform
-from hands3d.reconstruction.body_wrists import wrist_from_bodies
+from hands3d.reconstruction.body_wrists import at_body_depth, wrist_from_bodies
 from hands3d.reconstruction.params import MonoParams, ReconstructionParams
 from hands3d.reconstruction.pipeline import reconstruct_session
 
@@ -187,3 +187,24 @@ def test_mono_params_reject_a_bad_body_wrist_setting():
         MonoParams(body_wrist_sigma_px=0.0)
     with pytest.raises(ValueError, match="body_wrist_gate_px"):
         MonoParams(body_wrist_gate_px=-1.0)
+
+
+def test_at_body_depth_moves_a_hand_along_its_rays_by_the_weighted_depths():
+    rig = ring_rig(2)
+    camera = rig[0]
+    centre = camera.center
+    ray = (np.array([0.0, 0.0, 900.0]) - centre) / np.linalg.norm(np.array([0.0, 0.0, 900.0]) - centre)
+    hand = centre + 2000.0 * ray + TEMPLATE_HAND  # placed from its size 2000 mm out, wrist first
+    points = hand[None]
+    wrist_at = centre + 2600.0 * ray  # the body says 2600 mm
+    size_sigma, body_sigma = np.array([300.0]), np.array([100.0])
+    moved, sigma, ok = at_body_depth(points, size_sigma, wrist_at[None], body_sigma, np.array([0]), rig)
+    expected = (2000.0 / 300.0 ** 2 + 2600.0 / 100.0 ** 2) / (1 / 300.0 ** 2 + 1 / 100.0 ** 2)
+    assert ok[0] and np.isclose(np.linalg.norm(moved[0, 0] - centre), expected)
+    np.testing.assert_allclose(sigma, 1.0 / np.sqrt(1 / 300.0 ** 2 + 1 / 100.0 ** 2))
+    # scaled about the camera centre: every landmark stays on its ray (the image is unchanged)
+    np.testing.assert_allclose(project(moved[0], camera), project(hand, camera), atol=1e-6)
+    # no body wrist, or one behind the camera: returned as it was, not moved
+    for wrist in (np.full((1, 3), np.nan), (centre - 500.0 * ray)[None]):
+        same, same_sigma, moved_flag = at_body_depth(points, size_sigma, wrist, body_sigma, np.array([0]), rig)
+        assert not moved_flag[0] and np.array_equal(same, points) and same_sigma[0] == size_sigma[0]

@@ -255,7 +255,7 @@ def _fit_by_size_and_body(obs: HandObservations, weights: np.ndarray, candidates
     has = np.isfinite(lengths[rows]).all(axis=1) & (np.isfinite(world).all(axis=(1, 2)) | at_wrist)
     has &= at_wrist | (far & mono.from_size)
     has = np.flatnonzero(has)
-    rows, best, wrist, wrist_sigma = rows[has], best[has], wrist[has], wrist_sigma[has]
+    rows, best, wrist, wrist_sigma, far = rows[has], best[has], wrist[has], wrist_sigma[has], far[has]
     if rows.size == 0:
         return
     w = np.zeros((rows.size, len(cameras)))
@@ -264,6 +264,8 @@ def _fit_by_size_and_body(obs: HandObservations, weights: np.ndarray, candidates
     fitted, stated = fit_from_size(pixels, w, world[has], lengths[rows], source[rows], best, cameras, params,
                                    start=wrist)
     fitted, stated, placed = at_body_depth(fitted, stated, wrist, wrist_sigma, best, cameras)
+    # a hand its body did not place after all (its depth along the ray disagreed) is kept only as the size's
+    stated = np.where(placed | (far & mono.from_size), stated, np.nan)
     error = view_distances(fitted, pixels, cameras, w > 0)[np.arange(rows.size), :, best]
     passed = filter_landmarks(fitted, error, np.isfinite(error), params.filtering) & np.isfinite(stated)[:, None]
     ok = passed.any(axis=1)
