@@ -182,6 +182,8 @@ association:
                         # at most this (px) and triangulates near the hand's 3D track (0: never), unless the
                         # two views look like two hands (two_hands_world_agreement; development seeds: hand-frames
                         # matching no true hand +26 without that test, +3 with it; matching one +101, +91)
+  fill_after_one_view: true    # the same once more when the one-view hands are linked and joined to the stereo
+                               # hands, whose detections may hold a frame whose other view lies free
   same_hand_max_overlap: 0.1    # two stereo hands of one person and side sharing at most this share of their
                                 # triangulated frames (of the shorter's) are one hand cut in two (a person has one
                                 # left and one right hand); null: never joined

@@ -122,3 +122,50 @@ def test_a_free_detection_that_looks_like_another_hand_in_world_landmarks_and_la
 
     assert unassigned(replace(AssociationParams(), two_hands_world_agreement=None)) == 0  # filled without the check
     assert unassigned(AssociationParams()) >= 6  # world landmarks and label both say another hand: left free
+
+
+def _seen_by_camera_2_once(frame: int = 30, seed: int = 3):
+    """Four hands; person 0's right hand is seen by camera 1 all session and by camera 2 in one frame only."""
+    hands = scene(N, seed=seed)
+    drop = {("0/Right", 1): np.arange(N) != frame}
+    landmarks, truth = render_detections(hands, seed=seed, drop=drop)
+    return hands, landmarks, truth
+
+
+def test_the_final_records_fill_a_stereo_hands_frame_and_never_a_one_view_hands():
+    """fill_after_one_view: the fill once more on the final records (held), where a one-view detection joined to a
+    stereo hand may hold a frame whose other view lies free. A one-view hand of its own (a group beyond the stereo
+    hands) has no 3D track to check the pair against and is never filled: within the tracker's own gate such fills
+    took another hand's or a false detection in 24 of 26 cases on seeds 1000-1029."""
+    hands, landmarks, truth = _seen_by_camera_2_once()
+    views = load_views(landmarks, CAMERAS)
+    params = AssociationParams()
+    cand = stereo_candidates(views[0], views[1], params)
+    key_a, key_b = _keys(truth, views)
+    free = np.flatnonzero(key_b == "0/Right")
+    assert free.size == 1 and int(views[1].frame[free[0]]) == 30
+    mine = np.flatnonzero(key_a == "0/Right")  # camera 1's detections of the hand, as the final records hold them
+    stereo = [f for f in range(N) if f != 30]  # (its triangulated frames: the 3D track the fill checks against)
+    group = [Track(index=0, joints=hands["0/Right"][-1], velocity=np.zeros(3), first_frame=0, last_frame=N - 1,
+                   observations=[], stereo_frames=stereo, stereo_joints=[hands["0/Right"][f] for f in stereo])]
+    # the other three hands hold their own detections in both views (as hands without triangulated frames)
+    others = [(int(view.frame[r]), v, int(r), 1 + k) for k, key in enumerate(("0/Left", "1/Left", "1/Right"))
+              for v, (view, keys) in enumerate(zip(views, (key_a, key_b))) for r in np.flatnonzero(keys == key)]
+    groups = [group] + [[replace(group[0], stereo_frames=[], stereo_joints=[])] for _ in range(3)]
+    for g, expected in ((0, [(30, 1, int(views[1].detection[free[0]]), 0)]), (4, [])):  # stereo hand, one-view hand
+        used = _unused(views)
+        held = [(int(views[0].frame[r]), 0, int(r), g) for r in mine] + others
+        assert fill_missing_views(groups, views, cand, used, params, held=held) == expected
+        assert used[1].sum() == len(expected) and not used[0].any()
+
+
+def test_a_one_view_hand_of_its_own_keeps_its_lone_stereo_frame_split():
+    """The same hand end to end: its one frame seen by both cameras is a one-frame stereo piece, dropped as too
+    short; it becomes a one-view hand of camera 1 with camera 2's detection free, and stays so (above)."""
+    _, landmarks, truth = _seen_by_camera_2_once()
+    m = associate(landmarks, CAMERAS, AssociationParams()).merge(truth, on=["frame", "camera", "detection"],
+                                                                 how="right")
+    hand = m[m["key"] == "0/Right"]
+    lone = hand[hand["camera"] == CAMERAS[1].name]
+    assert len(lone) == 1 and lone["hand_id"].isna().all()
+    assert hand.loc[hand["camera"] == CAMERAS[0].name, "hand_id"].nunique() == 1

@@ -154,6 +154,23 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     return persons
 
 
+def _fill_again(groups: list[list[Track]], views: Sequence[ViewDetections], candidates,
+                records: list[tuple[int, int, int, int]], params: AssociationParams) -> list[tuple[int, int, int, int]]:
+    """The fill (:func:`hands3d.association.fill_views.fill_missing_views`) once more, on the final records
+    (frame, view, detection, group): the detections no hand holds are the free ones."""
+    table = pd.DataFrame(records, columns=["frame", "view", "detection", "group"]).drop_duplicates(
+        ["frame", "view", "detection"])
+    held, used = [], []
+    for c, view in enumerate(views[:2]):
+        rows = pd.DataFrame({"frame": view.frame, "detection": view.detection, "row": np.arange(len(view))})
+        mine = table[table["view"] == c].merge(rows, on=["frame", "detection"])
+        held += list(zip(mine["frame"], mine["view"], mine["row"], mine["group"]))
+        taken = np.zeros(len(view), dtype=bool)
+        taken[mine["row"].to_numpy()] = True
+        used.append(taken)
+    return fill_missing_views(groups, views, candidates, used, params, held=held)
+
+
 def _join_same_hands(groups: list[list[Track]], persons: list[int], sides: list[str],
                      records: list[tuple[int, int, int, int]], max_overlap: float
                      ) -> tuple[list[list[Track]], list[int], list[str], list[tuple[int, int, int, int]]]:
@@ -270,6 +287,8 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
         if hands:
             log.info("association: %d one-view hands, %d of them joined to a hand of the same person and side",
                      len(hands), sum(g != n_stereo + k for k, g in enumerate(owners)))
+    if params.fill_after_one_view and records:
+        records += _fill_again(groups, views, candidates, records, params)
     if not records:
         return empty_tracks()
     obs = pd.DataFrame(records, columns=["frame", "view", "detection", "group"])

@@ -20,7 +20,11 @@ one view, and that frame's views are split between a hand and nothing.
 It runs before the hands seen by one camera only are linked (:mod:`hands3d.association.one_view`): a detection
 that pairs with a stereo hand's other view this way is that hand's, not the start of a one-view hand of its own
 (on development seeds, filling before rather than after the one-view hands halved the worst confused pair fraction
-of seeds 7-24, 0.178 -> 0.110). Hands without a triangulated frame are left as they are.
+of seeds 7-24, 0.178 -> 0.110). With ``fill_after_one_view`` it runs once more when the one-view hands have
+been linked and joined to the stereo hands (``held``: the final records): a one-view detection joined to a stereo
+hand may hold a frame whose other view still lies free, and a lone free detection otherwise starts a split that
+lasts while the hand is seen by one camera. Hands without a triangulated frame (one-view hands of their own) are
+left as they are: no 3D track tells their pairs apart.
 """
 
 from __future__ import annotations
@@ -43,22 +47,26 @@ __all__ = ["fill_missing_views"]
 
 
 def fill_missing_views(groups: Sequence[Sequence[Track]], views: Sequence[ViewDetections], cand: StereoCandidates,
-                       used: Sequence[np.ndarray], params: AssociationParams) -> list[tuple[int, int, int, int]]:
+                       used: Sequence[np.ndarray], params: AssociationParams,
+                       held: Sequence[tuple[int, int, int, int]] | None = None) -> list[tuple[int, int, int, int]]:
     """New records (frame, view, detection, group) for the first two views (module docstring); `used` (per view
     (N,) bool) is updated with the filled detections.
 
-    groups: the stereo hands, each a group of tracklets; their observations are the detections taken (a group
-    without a triangulated frame is not filled)."""
+    groups: the stereo hands, each a group of tracklets (a group without a triangulated frame is not filled).
+    held: the detections the hands hold, as records (frame, view, row, group) with row the detection's index in
+    its view (None: the groups' observations); a group numbered beyond `groups` (a one-view hand of its own) has no
+    triangulated frame and is not filled."""
     if not groups or len(cand.cost) == 0 or params.fill_gate_px <= 0:
         return []
+    if held is None:
+        held = [(int(f), int(c), int(row), g) for g, group in enumerate(groups) for tr in group
+                for f, c, row in tr.observations]
     owner = [np.full(len(v), -1, dtype=np.int64) for v in views[:2]]
     seen: set[tuple[int, int, int]] = set()
-    for g, group in enumerate(groups):
-        for tr in group:
-            for f, c, row in tr.observations:
-                if c < 2:
-                    owner[c][row] = g
-                    seen.add((g, int(f), int(c)))
+    for f, c, row, g in held:
+        if c < 2:
+            owner[c][row] = g
+            seen.add((g, int(f), int(c)))
     taken = [o >= 0 for o in owner]
     # hand-frames held by one of the two views only
     views_held = Counter((g, f) for g, f, _ in seen)
@@ -78,6 +86,11 @@ def fill_missing_views(groups: Sequence[Sequence[Track]], views: Sequence[ViewDe
     near = np.ones(pick.size, dtype=bool)
     for g in np.unique(group):
         at = np.flatnonzero(group == g)
+        if g >= len(groups):
+            # a one-view hand of its own: no 3D track to check the pair against. Filled within the tracker's own
+            # gate, 12 of 26 such fills on seeds 1000-1029 took another hand's detection and 12 a false one
+            near[at] = False
+            continue
         stereo_frames = np.concatenate([np.asarray(tr.stereo_frames, dtype=np.int64) for tr in groups[g]])
         joints = np.concatenate([np.asarray(tr.stereo_joints).reshape(-1, 21, 3) for tr in groups[g]])
         if stereo_frames.size == 0:
