@@ -100,7 +100,7 @@ import pandas as pd
 from hands3d.association.fill_views import fill_missing_views
 from hands3d.association.identity import forearm_anchors, persons_of_hands, persons_together, side_score
 from hands3d.association.one_view import OneViewHand, label_side, one_view_hands, one_view_side, same_hands
-from hands3d.association.pairing import stereo_candidates
+from hands3d.association.pairing import StereoCandidates, stereo_candidates
 from hands3d.association.params import AssociationParams
 from hands3d.association.repair import drop_ghost_hands, repair_groups
 from hands3d.association.side_changes import split_side_changes
@@ -154,7 +154,7 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     return persons
 
 
-def _fill_again(groups: list[list[Track]], views: Sequence[ViewDetections], candidates,
+def _fill_again(groups: list[list[Track]], views: Sequence[ViewDetections], candidates: StereoCandidates,
                 records: list[tuple[int, int, int, int]], params: AssociationParams) -> list[tuple[int, int, int, int]]:
     """The fill (:func:`hands3d.association.fill_views.fill_missing_views`) once more, on the final records
     (frame, view, detection, group): the detections no hand holds are the free ones."""
