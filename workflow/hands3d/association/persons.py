@@ -43,7 +43,7 @@ import pandas as pd
 from hands3d.association.associate import AssociationParams, associate, empty_tracks
 from hands3d.association.body_identity import match_tracklets, triangulate_bodies
 from hands3d.association.tracks import nanmedian_last
-from hands3d.body_skeleton import HIPS, N_BODY_LANDMARKS, SHOULDERS, WRISTS
+from hands3d.body_skeleton import HIPS, MIRROR, N_BODY_LANDMARKS, SHOULDERS, WRISTS
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import project
 from hands3d.geometry.triangulation import triangulate
@@ -314,23 +314,22 @@ def _strict_rows(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera
     return out
 
 
-def confirmed_bodies(bodies: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
-                     params: BodyIdentityParams) -> pd.DataFrame:
+def confirmed_bodies(persons: BodyPersons, cameras: Sequence[Camera]) -> pd.DataFrame:
     """The persons table: camera, body, person of every body tracklet (person -1: not a confirmed person)."""
-    return persons_tables(bodies, cameras, params)[0]
+    rows = [(cameras[v].name, body, p) for (v, body), p in sorted(persons.person.items())]
+    return pd.DataFrame(rows, columns=["camera", "body", "person"]).astype(
+        {"camera": object, "body": "int16", "person": "int8"})
 
 
 def persons_tables(bodies: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
                    params: BodyIdentityParams) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The persons table (:func:`confirmed_bodies`) and the body_wrists table (:func:`body_wrists`) of a session.
+    """The persons table (:func:`confirmed_bodies`) and the body_wrists table (:func:`body_wrists`) of a session,
+    from one :func:`body_persons`.
 
     bodies: camera name -> bodies table, for every camera in `cameras`.
     """
     persons = body_persons(bodies, cameras, params)
-    rows = [(cameras[v].name, body, p) for (v, body), p in sorted(persons.person.items())]
-    table = pd.DataFrame(rows, columns=["camera", "body", "person"]).astype(
-        {"camera": object, "body": "int16", "person": "int8"})
-    return table, body_wrists(persons, bodies, cameras, params)
+    return confirmed_bodies(persons, cameras), body_wrists(persons, bodies, cameras, params)
 
 
 def body_wrists(persons: BodyPersons, bodies: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
@@ -354,10 +353,9 @@ def body_wrists(persons: BodyPersons, bodies: Mapping[str, pd.DataFrame], camera
         wrists = table[table["landmark"].isin(list(WRISTS.values()))
                        & (table["visibility"] >= params.min_visibility)]
         for side, landmark in WRISTS.items():
-            other = WRISTS[SIDES[1 - SIDES.index(side)]]
-            # the view's own label of this side's wrist: the other one where the view saw the body swapped
+            # the view's own label of this side's wrist: the mirror one where the view saw the body swapped
             want = pd.DataFrame({"frame": frames[seen], "body": persons.body[seen, v],
-                                 "landmark": np.where(persons.swapped[seen, v], other, landmark),
+                                 "landmark": np.where(persons.swapped[seen, v], MIRROR[landmark], landmark),
                                  "person": person[seen]})
             found = want.merge(wrists[["frame", "body", "landmark", "x", "y"]], on=["frame", "body", "landmark"])
             out.append(found.assign(side=side, camera=camera.name))

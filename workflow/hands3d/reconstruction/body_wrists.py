@@ -48,7 +48,7 @@ def wrist_from_bodies(hand_wrist: np.ndarray, body_wrist: np.ndarray, view: np.n
     and its standard deviation along the hand's ray (M,) mm, from Gaussian noise of `sigma_px` in every view
     (the offset between a body's wrist and a hand's is part of that noise).
     """
-    m, n_views = body_wrist.shape[:2]
+    m = body_wrist.shape[0]
     pixels = np.array(body_wrist, dtype=np.float64, copy=True)
     pixels[np.arange(m), view] = hand_wrist
     weights = np.isfinite(pixels).all(axis=-1).astype(np.float64)

@@ -128,14 +128,11 @@ def fit_from_size(pixels: np.ndarray, weights: np.ndarray, world: np.ndarray, le
             scale = np.nanmedian(lengths[sel][:, palm] / link_lengths(shape, LINKS[palm]), axis=1)
         t, _, _ = place_shape(xy, shape * scale[:, None, None])
         depth = shape[..., 2] * scale[:, None] + t[:, None, 2]
+        flat = ~np.isfinite(world[sel]).all(axis=(1, 2))
+        if start is not None and flat.any():  # no shape: every landmark at the start's depth
+            depth[flat] = camera.to_camera(start[sel[flat]])[:, 2:3]
         cam = np.concatenate([xy * depth[..., None], depth[..., None]], axis=-1)
         initial[sel] = (cam - camera.T) @ camera.R
-        flat = ~np.isfinite(world[sel]).all(axis=(1, 2))
-        if start is not None and flat.any():
-            z = camera.to_camera(start[sel[flat]])[:, 2]
-            cam = np.concatenate([xy[flat] * z[:, None, None], np.repeat(z[:, None, None], N_LANDMARKS, axis=1)],
-                                 axis=-1)
-            initial[sel[flat]] = (cam - camera.T) @ camera.R
         if params.mono.shape_sigma_mm is not None:
             directions[sel] = mediapipe_directions(world[sel], px, camera)
     terms = HandTerms(pixels, weights, lengths, np.full((m, N_LANDMARKS, 3), np.nan), np.ones(m), directions)
