@@ -169,3 +169,41 @@ def test_a_one_view_hand_of_its_own_keeps_its_lone_stereo_frame_split():
     lone = hand[hand["camera"] == CAMERAS[1].name]
     assert len(lone) == 1 and lone["hand_id"].isna().all()
     assert hand.loc[hand["camera"] == CAMERAS[0].name, "hand_id"].nunique() == 1
+
+
+def test_a_pair_of_implausible_palm_size_still_fills_its_hands_frame_unless_fill_checks_palm():
+    """A pair that reprojects consistently but triangulates a palm outside min_palm_mm..max_palm_mm cannot start or
+    continue a track (inadmissible: cost inf), yet it says which hand it is: on development seeds, the true pairs
+    that began long splits triangulated palms of 23-39 mm, one view's detection being 10-35 px off. The fill checks
+    such a pair against the hand's 3D track instead; with fill_checks_palm it needs the plausible palm too."""
+    hands, landmarks, truth = _seen_by_camera_2_once()
+    views = load_views(landmarks, CAMERAS)
+    key_a, key_b = _keys(truth, views)
+    free = int(np.flatnonzero(key_b == "0/Right")[0])
+    mine = np.flatnonzero(key_a == "0/Right")
+    held_row = int(mine[views[0].frame[mine] == 30][0])
+    plausible = stereo_candidates(views[0], views[1], AssociationParams())
+    k = int(np.flatnonzero((plausible.row_a == held_row) & (plausible.row_b == free))[0])
+    palm = float(np.median(np.linalg.norm(plausible.points[k, [5, 9, 13, 17]] - plausible.points[k, 0], axis=-1)))
+    assert 60.0 < palm < 120.0 and np.isfinite(plausible.cost[k]) and plausible.fill_cost[k] == plausible.cost[k]
+    # the same detections with a palm range this hand's pair falls below
+    params = replace(AssociationParams(), min_palm_mm=palm + 5.0, max_palm_mm=palm + 100.0)
+    cand = stereo_candidates(views[0], views[1], params)
+    assert np.isinf(cand.cost[k]) and cand.fill_cost[k] == plausible.fill_cost[k]
+    stereo = [f for f in range(N) if f != 30]
+    group = [Track(index=0, joints=hands["0/Right"][-1], velocity=np.zeros(3), first_frame=0, last_frame=N - 1,
+                   observations=[], stereo_frames=stereo, stereo_joints=[hands["0/Right"][f] for f in stereo])]
+    # the other three hands hold their own detections in both views (as hands without triangulated frames)
+    others = [(int(view.frame[r]), v, int(r), 1 + n) for n, key in enumerate(("0/Left", "1/Left", "1/Right"))
+              for v, (view, keys) in enumerate(zip(views, (key_a, key_b))) for r in np.flatnonzero(keys == key)]
+    held = [(int(views[0].frame[r]), 0, int(r), 0) for r in mine] + others
+    groups = [group] + [[replace(group[0], stereo_frames=[], stereo_joints=[])] for _ in range(3)]
+    used = _unused(views)
+    assert fill_missing_views(groups, views, cand, used, params, held=held) == [
+        (30, 1, int(views[1].detection[free]), 0)]
+    used = _unused(views)
+    assert fill_missing_views(groups, views, cand, used, replace(params, fill_checks_palm=True), held=held) == []
+    assert not any(u.any() for u in used)
+    # a pair whose landmarks do not reproject consistently has no fill cost either
+    shifted = replace(views[1], pixels=views[1].pixels + np.array([0.0, 200.0]))
+    assert np.isinf(stereo_candidates(views[0], shifted, params).fill_cost[k])

@@ -167,6 +167,7 @@ properties:
       ghost_min_mixed_labels: {type: [number, "null"], minimum: 0, maximum: 1, default: 0.55}
       fill_gate_px: {type: number, minimum: 0, default: 25.0}
       fill_after_one_view: {type: boolean, default: true}
+      fill_checks_palm: {type: boolean, default: false}
       same_hand_max_overlap: {type: [number, "null"], minimum: 0, maximum: 1, default: 0.1}
       one_view_tracks: {type: boolean, default: true}
       one_view_release_frames: {type: integer, minimum: 0, default: 15}

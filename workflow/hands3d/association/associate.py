@@ -71,7 +71,8 @@ Method, per frame ``t``:
    would hold three hands (or two confident ones of one side).
 7. Views filled in (``fill_gate_px``, :mod:`hands3d.association.fill_views`): a frame where a hand holds one
    camera's detection and the other camera's detection of it lies free (its pair cost was above
-   ``cross_view_gate_px``, or it was released) gets that detection when the pair costs at most ``fill_gate_px``,
+   ``cross_view_gate_px``, or it was released) gets that detection when the pair costs at most ``fill_gate_px``
+   (its landmarks reprojecting consistently; its palm need not be of plausible size unless ``fill_checks_palm``),
    triangulates within the track gate of the hand's nearest triangulated frame, and its two views do not look like
    two hands (world landmarks agreeing less than ``two_hands_world_agreement`` and labels differing).
 8. Hands seen by one camera only (``one_view_tracks``, :mod:`hands3d.association.one_view`): the detections

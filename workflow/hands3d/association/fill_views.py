@@ -7,8 +7,12 @@ one view, and that frame's views are split between a hand and nothing.
 
 :func:`fill_missing_views` gives such a free detection to the hand when, in that frame,
 
-- its pair with the hand's detection is admissible and costs at most ``fill_gate_px`` (median landmark
-  reprojection error, px);
+- its pair with the hand's detection reprojects consistently (at least ``min_landmarks`` landmarks within
+  ``landmark_gate_px``) and costs at most ``fill_gate_px`` (median landmark reprojection error, px). Its palm need
+  not lie within ``min_palm_mm``-``max_palm_mm`` (``fill_checks_palm`` false, the default): the next test puts the
+  pair against the hand's own 3D track, stronger evidence than a plausible size. On development seeds, the true pairs
+  that began long splits were consistent but triangulated a palm of 23-39 mm (the truth's: 71-98 mm; one view's
+  detection 10-35 px off): such a pair says which hand it is even where it places it poorly;
 - the pair's triangulation lies within ``track_gate_mm`` (growing by ``track_gate_growth_mm`` per frame, up to
   ``track_gate_max_mm``) of the hand's nearest triangulated frame (median joint distance): the hand is where the
   pair puts it;
@@ -71,7 +75,8 @@ def fill_missing_views(groups: Sequence[Sequence[Track]], views: Sequence[ViewDe
     # hand-frames held by one of the two views only
     views_held = Counter((g, f) for g, f, _ in seen)
     single = {key for key, n in views_held.items() if n == 1}
-    ok = np.isfinite(cand.cost) & (cand.cost <= params.fill_gate_px)
+    cost = cand.cost if params.fill_checks_palm else cand.fill_cost
+    ok = np.isfinite(cost) & (cost <= params.fill_gate_px)
     g_a, g_b = owner[0][cand.row_a], owner[1][cand.row_b]
     from_a = ok & taken[0][cand.row_a] & ~taken[1][cand.row_b]
     from_b = ok & taken[1][cand.row_b] & ~taken[0][cand.row_a]
@@ -111,7 +116,7 @@ def fill_missing_views(groups: Sequence[Sequence[Track]], views: Sequence[ViewDe
     free_view = np.where(from_a[pick], 1, 0)
     free_row = np.where(free_view == 1, cand.row_b[pick], cand.row_a[pick])
     table = pd.DataFrame({"k": pick, "group": group, "frame": frame, "view": free_view, "row": free_row,
-                          "cost": cand.cost[pick]}).sort_values("cost", kind="stable")
+                          "cost": cost[pick]}).sort_values("cost", kind="stable")
     table = table.drop_duplicates(["group", "frame"]).drop_duplicates(["view", "row"])
     for v in (0, 1):
         used[v][table.loc[table["view"] == v, "row"].to_numpy()] = True

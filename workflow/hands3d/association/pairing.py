@@ -28,7 +28,9 @@ class StereoCandidates:
     [-1, 1], the clipped :func:`hands3d.geometry.handedness.chirality` of the triangulated hand (> 0 right), times
     ``mixed_label_side_weight`` when the two views' MediaPipe labels disagree; two_hands: (P,) bool, an admissible
     pair whose two views look like two different hands (:func:`look_like_two_hands` with
-    ``two_hands_world_agreement``). bounds: frame -> (start, stop) slice of the frame's pairs.
+    ``two_hands_world_agreement``). bounds: frame -> (start, stop) slice of the frame's pairs. fill_cost: (P,) the
+    cost without the palm's plausible range (inf only where the pair's landmarks do not reproject consistently): the
+    cost for :mod:`hands3d.association.fill_views`, which checks the pair against the hand's own 3D track instead.
     """
 
     row_a: np.ndarray
@@ -39,6 +41,7 @@ class StereoCandidates:
     side_vote: np.ndarray
     two_hands: np.ndarray
     bounds: dict[int, tuple[int, int]]
+    fill_cost: np.ndarray
 
 
 def labels_differ(view_a: ViewDetections, view_b: ViewDetections, row_a: np.ndarray, row_b: np.ndarray
@@ -89,7 +92,7 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     n = row_a.size
     if n == 0:
         return StereoCandidates(row_a, row_b, frame, np.zeros((0, N_LANDMARKS, 3)), np.zeros(0), np.zeros(0),
-                                np.zeros(0, dtype=bool), {})
+                                np.zeros(0, dtype=bool), {}, np.zeros(0))
     pixels = np.stack([view_a.pixels[row_a], view_b.pixels[row_b]], axis=2)  # (P, 21, 2, 2)
     result = triangulate(pixels.reshape(n * N_LANDMARKS, 2, 2), None, [view_a.camera, view_b.camera],
                          refine=False)
@@ -99,15 +102,16 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
         n_good = np.sum(error <= params.landmark_gate_px, axis=1)
     palm = nanmedian_last(np.linalg.norm(points[:, PALM_MCPS] - points[:, :1], axis=-1))
     median_error = nanmedian_last(np.where(np.isfinite(error), error, np.nan))
-    admissible = (n_good >= params.min_landmarks) & (palm >= params.min_palm_mm) & (palm <= params.max_palm_mm)
-    admissible &= np.isfinite(median_error)
+    consistent = (n_good >= params.min_landmarks) & np.isfinite(median_error)
+    admissible = consistent & (palm >= params.min_palm_mm) & (palm <= params.max_palm_mm)
     cost = np.where(admissible, median_error, np.inf)
     # a pair whose views look like two hands costs more: on development seeds 1-24, with 5 px, hand-frames matching
     # no true hand 86 -> 57 and matching one 6331 -> 6357 (whole workflow)
     two_hands = np.zeros(n, dtype=bool)
-    ok = np.flatnonzero(admissible)
+    ok = np.flatnonzero(consistent)
     two_hands[ok] = look_like_two_hands(view_a, view_b, row_a[ok], row_b[ok], params.two_hands_world_agreement)
     cost[two_hands] += params.two_hands_penalty_px
+    fill_cost = np.where(consistent, median_error, np.inf) + np.where(two_hands, params.two_hands_penalty_px, 0.0)
     starts = np.flatnonzero(np.r_[True, frame[1:] != frame[:-1]])
     stops = np.r_[starts[1:], n]
     bounds = {int(frame[s]): (int(s), int(e)) for s, e in zip(starts, stops)}
@@ -118,7 +122,7 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     # labels, 88 % with disagreeing ones: weak evidence, but a hand that one view mislabels most of the time
     # otherwise casts almost no vote.)
     side_vote[labels_differ(view_a, view_b, row_a, row_b)] *= params.mixed_label_side_weight
-    return StereoCandidates(row_a, row_b, frame, points, cost, side_vote, two_hands, bounds)
+    return StereoCandidates(row_a, row_b, frame, points, cost, side_vote, two_hands, bounds, fill_cost)
 
 
 def median_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:

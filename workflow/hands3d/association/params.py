@@ -64,6 +64,8 @@ class AssociationParams(Settings, section="association"):
     fill_gate_px: float = 25.0  # a hand-frame held by one view gets the other view's free detection when their pair
     # costs at most this and triangulates near the hand (0: never)
     fill_after_one_view: bool = True  # the same once more after the one-view hands are linked and joined
+    fill_checks_palm: bool = False  # a filled pair's palm must also lie within min_palm_mm..max_palm_mm (False: the
+    # hand's 3D track gate is the fill's test of where the pair puts it)
     same_hand_max_overlap: float | None = 0.1  # two stereo hands of one person and side sharing at most this
     # share of their triangulated frames (of the shorter's) are one hand (None: never joined)
     one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own
