@@ -17,8 +17,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import linear_sum_assignment
 
+from hands3d.association.tracks import assign
 from hands3d.evaluation.oracle import associate_oracle
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import project
@@ -89,11 +89,11 @@ def match_hands(reconstructed: HandFrames, truth: HandFrames, threshold: float) 
         with np.errstate(invalid="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pairs: no common landmark
             cost = np.nanmean(np.linalg.norm(diff, axis=-1), axis=-1) if diff.size else np.zeros((0, 0))
-        cost = np.where(np.isfinite(cost), cost, np.inf)
-        finite = np.where(np.isfinite(cost), cost, 1e12)
-        for i, j in zip(*linear_sum_assignment(finite)):
-            if cost[i, j] < threshold:
-                out.append((int(rec_rows[i]), int(gt_rows[j]), int(frame), float(cost[i, j])))
+        # gated before the assignment (a pair at or beyond the threshold is impossible, not merely expensive: with
+        # its cost in the sum, a ghost could take a hand's truth and leave the hand unmatched)
+        cost = np.where(np.isfinite(cost) & (cost < threshold), cost, np.inf)
+        for i, j in assign(cost, threshold):
+            out.append((int(rec_rows[i]), int(gt_rows[j]), int(frame), float(cost[i, j])))
     return pd.DataFrame(out, columns=["rec", "gt", "frame", "error"])
 
 

@@ -11,9 +11,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import linear_sum_assignment
 
-from hands3d.association.tracks import nanmedian_last
+from hands3d.association.tracks import assign, nanmedian_last
 from hands3d.association.views import empty_tracks, load_views
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import project
@@ -46,7 +45,7 @@ def associate_oracle(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Ca
     """Perfect association: each detection belongs to the ground-truth hand whose projection it matches.
 
     Per frame and camera, detections and projected ground-truth hands are matched by the Hungarian method on
-    the median landmark distance (px), accepting a match under `match_px`. hand_id = person * 2 + (side ==
+    the median landmark distance (px) among the pairs under `match_px`. hand_id = person * 2 + (side ==
     "Right"); person and side are the ground truth's.
     """
     cameras = list(cameras)
@@ -70,14 +69,15 @@ def associate_oracle(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Ca
             d = np.linalg.norm(view.pixels[det_rows][:, None] - projected[hands][None], axis=-1)
             with np.errstate(invalid="ignore"):
                 cost = nanmedian_last(np.where(np.isfinite(d), d, np.nan))
-            cost = np.where(np.isfinite(cost), cost, 1e9)
-            for i, j in zip(*linear_sum_assignment(cost)):
-                if cost[i, j] < match_px:
-                    h = hands[j]
-                    out["frame"].append(int(f))
-                    out["view"].append(v)
-                    out["detection"].append(int(view.detection[det_rows[i]]))
-                    out["hand_id"].append(int(hand_id[h]))
-                    out["person"].append(int(keys["person"].iat[h]))
-                    out["side"].append(str(keys["side"].iat[h]))
+            # gated before the assignment: a pair beyond match_px is impossible, not merely expensive (with its cost
+            # in the sum, a hand no detection matches could take a duplicate detection that matches another hand
+            # better and leave it the worse one)
+            for i, j in assign(np.where(cost < match_px, cost, np.inf), match_px):
+                h = hands[j]
+                out["frame"].append(int(f))
+                out["view"].append(v)
+                out["detection"].append(int(view.detection[det_rows[i]]))
+                out["hand_id"].append(int(hand_id[h]))
+                out["person"].append(int(keys["person"].iat[h]))
+                out["side"].append(str(keys["side"].iat[h]))
     return tracks_table(*(out[k] for k in ("frame", "view", "detection", "hand_id", "person", "side")), cameras)
