@@ -26,11 +26,12 @@ class StereoCandidates:
     row_a, row_b: (P,) detection rows; frame: (P,); points: (P, 21, 3); cost: (P,) median landmark
     reprojection error px (inf if inadmissible), plus ``two_hands_penalty_px`` where two_hands; side_vote: (P,) in
     [-1, 1], the clipped :func:`hands3d.geometry.handedness.chirality` of the triangulated hand (> 0 right), times
-    ``mixed_label_side_weight`` when the two views' MediaPipe labels disagree; two_hands: (P,) bool, an admissible
-    pair whose two views look like two different hands (:func:`look_like_two_hands` with
-    ``two_hands_world_agreement``). bounds: frame -> (start, stop) slice of the frame's pairs. fill_cost: (P,) the
-    cost without the palm's plausible range (inf only where the pair's landmarks do not reproject consistently): the
-    cost for :mod:`hands3d.association.fill_views`, which checks the pair against the hand's own 3D track instead.
+    ``mixed_label_side_weight`` when the two views' MediaPipe labels disagree; two_hands: (P,) bool, a pair whose
+    landmarks reproject consistently (admissible or not) and whose two views look like two different hands
+    (:func:`look_like_two_hands` with ``two_hands_world_agreement``). bounds: frame -> (start, stop) slice of the
+    frame's pairs. fill_cost: (P,) the cost without the palm's plausible range (inf only where the pair's landmarks
+    do not reproject consistently): the cost for :mod:`hands3d.association.fill_views`, which checks the pair
+    against the hand's own 3D track instead.
     """
 
     row_a: np.ndarray
