@@ -186,8 +186,8 @@ association:
                                # hands, whose detections may hold a frame whose other view lies free
   fill_checks_palm: false    # true: a filled pair's triangulated palm must also lie within min_palm_mm..max_palm_mm;
                              # false: the hand's 3D track gate alone says whether the pair is the hand (a hand with
-                             # one view's detection 10-35 px off triangulates a palm of 23-39 mm, README "Scenario
-                             # benchmark")
+                             # one view's detection 12-40 px off can triangulate a palm of 23-39 mm, README
+                             # "Scenario benchmark")
   same_hand_max_overlap: 0.1    # two stereo hands of one person and side sharing at most this share of their
                                 # triangulated frames (of the shorter's) are one hand cut in two (a person has one
                                 # left and one right hand); null: never joined

@@ -174,8 +174,9 @@ def test_a_one_view_hand_of_its_own_keeps_its_lone_stereo_frame_split():
 def test_a_pair_of_implausible_palm_size_still_fills_its_hands_frame_unless_fill_checks_palm():
     """A pair that reprojects consistently but triangulates a palm outside min_palm_mm..max_palm_mm cannot start or
     continue a track (inadmissible: cost inf), yet it says which hand it is: on development seeds, the true pairs
-    that began long splits triangulated palms of 23-39 mm, one view's detection being 10-35 px off. The fill checks
-    such a pair against the hand's 3D track instead; with fill_checks_palm it needs the plausible palm too."""
+    that began long splits triangulated palms of 23-39 mm (once 194), one view's detection being 12-40 px off. The
+    fill checks such a pair against the hand's 3D track instead; with fill_checks_palm it needs the plausible palm
+    too."""
     hands, landmarks, truth = _seen_by_camera_2_once()
     views = load_views(landmarks, CAMERAS)
     key_a, key_b = _keys(truth, views)

@@ -11,8 +11,8 @@ one view, and that frame's views are split between a hand and nothing.
   ``landmark_gate_px``) and costs at most ``fill_gate_px`` (median landmark reprojection error, px). Its palm need
   not lie within ``min_palm_mm``-``max_palm_mm`` (``fill_checks_palm`` false, the default): the next test puts the
   pair against the hand's own 3D track, stronger evidence than a plausible size. On development seeds, the true pairs
-  that began long splits were consistent but triangulated a palm of 23-39 mm (the truth's: 71-98 mm; one view's
-  detection 10-35 px off): such a pair says which hand it is even where it places it poorly;
+  that began long splits were consistent but triangulated a palm of 23-39 mm, once 194 mm (the truth's: 71-98 mm;
+  one view's detection 12-40 px off): such a pair says which hand it is even where it places it poorly;
 - the pair's triangulation lies within ``track_gate_mm`` (growing by ``track_gate_growth_mm`` per frame, up to
   ``track_gate_max_mm``) of the hand's nearest triangulated frame (median joint distance): the hand is where the
   pair puts it;
