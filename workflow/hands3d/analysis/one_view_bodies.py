@@ -107,6 +107,8 @@ def one_view_cases(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Came
             if hand.empty:
                 continue
             frames = np.unique(hand["frame"])
+            if int(((reference.keys["hand_id"] == hand_id) & reference.keys["frame"].isin(frames)).sum()) < min_frames:
+                continue  # score_case's frames, the same in every variant: too few to reconstruct for
             person, side = int(hand["person"].iloc[0]), str(hand["side"].iloc[0])
             body_frames = kept_wrists.loc[(kept_wrists["person"] == person) & (kept_wrists["side"] == side)
                                           & (kept_wrists["camera"] != camera.name), "frame"].unique()
@@ -114,8 +116,6 @@ def one_view_cases(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Came
                 variant = replace(params, mono=replace(params.mono, **flags))
                 result = reconstruct_session(landmarks, kept, cameras, variant, kept_wrists).hands3d
                 s = score_case(result, reference, int(hand_id), frames, camera, body_frames)
-                if s["frames"] < min_frames:
-                    continue
                 if "_along" in s:
                     pooled.append(pd.DataFrame({"variant": name, "along": s.pop("_along"), "sigma": s.pop("_sigma")}))
                 rows.append({"hand_id": int(hand_id), "camera": camera.name, "variant": name, **s})
