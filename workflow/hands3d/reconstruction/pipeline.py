@@ -86,8 +86,8 @@ def reconstruct_session(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFr
                         wrists: pd.DataFrame | None = None) -> Reconstruction:
     """Every step of :data:`STEPS` that `params` switches on (module docstring).
 
-    wrists: the persons' body wrists per view (:func:`hands3d.reconstruction.body_wrists.body_wrists`), for the
-    one-view hands far from stereo (`mono.from_body`); None: the session has no bodies.
+    wrists: the persons' body wrists per view (the body_wrists table, :func:`hands3d.association.persons.body_wrists`),
+    for the one-view hands the stereo prediction did not place (`mono.from_body`); None: the session has no bodies.
 
     The errors table holds, per landmark and camera, the reprojection error before filtering
     (`stage` = "unfiltered": every view, every point seen by two or more views, triangulated) and

@@ -52,7 +52,7 @@ class HandObservations:
 def gather_observations(landmarks: Mapping[str, pd.DataFrame], tracks: pd.DataFrame,
                         cameras: Sequence[Camera], wrists: pd.DataFrame | None = None) -> HandObservations:
     """Stack each track's detections per frame over the cameras (in `cameras` order); with `wrists` (the table
-    of :func:`hands3d.reconstruction.body_wrists.body_wrists`), each hand-frame's body wrist too."""
+    of :func:`hands3d.association.persons.body_wrists`), each hand-frame's body wrist too."""
     names = [c.name for c in cameras]
     keys = (tracks.groupby(["frame", "hand_id"], sort=True)
             .agg(person=("person", "first"), side=("side", "first")).reset_index())
