@@ -41,24 +41,51 @@ def split_persons(anchors: list[np.ndarray], wrists: list[np.ndarray], cameras: 
     if n == 0:
         return []
     person = np.zeros(n, dtype=int)
-    all_anchors = np.concatenate(anchors)
-    if n > 1 and len(all_anchors) >= 2:
-        centred = all_anchors - all_anchors.mean(axis=0)
-        axis = np.linalg.svd(centred, full_matrices=False)[2][0]
-        position = np.array([np.median(a @ axis) if len(a) else np.nan for a in anchors])
+    if n > 1 and sum(len(a) for a in anchors) >= 2:
+        position = _positions_along_persons(anchors)
+        filled = np.nan_to_num(position, nan=np.nanmedian(position))
+        order = np.argsort(filled)
         weight = np.array([len(a) for a in anchors], dtype=np.float64)
-        order = np.argsort(np.nan_to_num(position, nan=np.nanmedian(position)))
-        pos, w = np.nan_to_num(position[order], nan=np.nanmedian(position)), weight[order]
-        best, split = np.inf, 1
-        for s in range(1, n):  # 1D two-means over the sorted positions
-            cost = 0.0
-            for part, wp in ((pos[:s], w[:s]), (pos[s:], w[s:])):
-                mean = np.average(part, weights=wp + 1e-9)
-                cost += float(np.sum((wp + 1e-9) * (part - mean) ** 2))
-            if cost < best:
-                best, split = cost, s
-        person[order[split:]] = 1
+        person[order[_two_means(filled[order], weight[order]):]] = 1
     return nearer_first(person, wrists, cameras)
+
+
+def person_positions(anchors: list[np.ndarray]) -> np.ndarray:
+    """(H,) per hand, where its forearm anchors (F, 3) lie between the two persons (mm): the median of their
+    positions along the principal axis of all anchors, minus the threshold between the two persons that the
+    two-means of :func:`split_persons` finds among the hands with anchors (halfway between the first person's last
+    hand and the second's first). Hands of different persons have opposite signs (which is which is arbitrary);
+    NaN for a hand without anchors, all NaN with fewer than two hands with anchors."""
+    position = _positions_along_persons(anchors) if sum(len(a) for a in anchors) >= 2 else np.full(len(anchors),
+                                                                                                   np.nan)
+    known = np.flatnonzero(np.isfinite(position))
+    if known.size < 2:
+        return np.full(len(anchors), np.nan)
+    order = known[np.argsort(position[known])]
+    split = _two_means(position[order], np.array([len(anchors[k]) for k in order], dtype=np.float64))
+    return position - 0.5 * float(position[order[split - 1]] + position[order[split]])
+
+
+def _positions_along_persons(anchors: list[np.ndarray]) -> np.ndarray:
+    """(H,) median position of each hand's forearm anchors (F, 3) along the principal axis of all anchors (NaN for a
+    hand without anchors)."""
+    all_anchors = np.concatenate([a for a in anchors if len(a)])
+    centred = all_anchors - all_anchors.mean(axis=0)
+    axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+    return np.array([np.median(a @ axis) if len(a) else np.nan for a in anchors])
+
+
+def _two_means(pos: np.ndarray, w: np.ndarray) -> int:
+    """1D two-means of sorted positions (H,) >= 2 with weights (H,): the index of the second part's first."""
+    best, split = np.inf, 1
+    for s in range(1, len(pos)):
+        cost = 0.0
+        for part, wp in ((pos[:s], w[:s]), (pos[s:], w[s:])):
+            mean = np.average(part, weights=wp + 1e-9)
+            cost += float(np.sum((wp + 1e-9) * (part - mean) ** 2))
+        if cost < best:
+            best, split = cost, s
+    return split
 
 
 def nearer_first(person: np.ndarray, wrists: list[np.ndarray], cameras: Sequence[Camera]) -> list[int]:
