@@ -162,6 +162,8 @@ association:
   stitch_stereo_gaps: true    # the gap counted between the tracklets' triangulated frames: a one-view tail of one
                               # may reach into the next one's first frames (the overlapping detections go to the
                               # tracklet with the nearer triangulated frame); false: between all their detections
+  stitch_person_margin_mm: 100.0    # two tracklets whose forearm anchors lie at least this far on the two persons'
+                                    # opposite sides (along the axis that splits them) are not stitched (null: off)
   merge_overlapping: true    # merge tracks that overlap in time but agree in 2D (one hand, two tracks)
   merge_min_agreement: 0.6    # fraction of each one's detections that must lie on the other's hand
   extend_backward: true    # attach one-view detections before a track's first triangulated frame

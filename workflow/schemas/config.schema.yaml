@@ -155,6 +155,7 @@ properties:
       stitch_gate_mm: {type: number, minimum: 0, default: 150.0}
       stitch_speed_mm: {type: number, minimum: 0, default: 10.0}
       stitch_stereo_gaps: {type: boolean, default: true}
+      stitch_person_margin_mm: {type: [number, "null"], minimum: 0, default: 100.0}
       merge_overlapping: {type: boolean, default: true}
       merge_min_agreement: {type: number, minimum: 0, maximum: 1, default: 0.6}
       extend_backward: {type: boolean, default: true}

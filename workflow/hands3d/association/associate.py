@@ -41,7 +41,9 @@ Method, per frame ``t``:
    track while its first one had lost its depth); tracklets of one hand separated by a gap are stitched
    (Hungarian on ends x starts, ``stitch_*``; with ``stitch_stereo_gaps`` the gap is counted between
    triangulated frames, and where a one-view tail of one tracklet overlaps the next one, each frame's detection
-   stays with the tracklet whose triangulated frame is nearer); tracks are extended backwards in time with one-view
+   stays with the tracklet whose triangulated frame is nearer; two tracklets whose forearm anchors (step 6) lie
+   at least ``stitch_person_margin_mm`` on opposite sides of the split between the two persons, made over the
+   tracklets, are not stitched: the partner's hand, seen in stereo where a lost hand was, is not that hand); tracks are extended backwards in time with one-view
    detections before their first triangulated frame (``extend_backward``).
    Cross-view repair (``repair_splits``, :mod:`hands3d.association.repair`): once the session is tracked, a
    run of clear stereo pairs (each detection's unique best pair) whose two views sit on two different tracks,
@@ -99,7 +101,13 @@ import numpy as np
 import pandas as pd
 
 from hands3d.association.fill_views import fill_missing_views
-from hands3d.association.identity import forearm_anchors, persons_of_hands, persons_together, side_score
+from hands3d.association.identity import (
+    forearm_anchors,
+    person_positions,
+    persons_of_hands,
+    persons_together,
+    side_score,
+)
 from hands3d.association.one_view import OneViewHand, label_side, one_view_hands, one_view_side, same_hands
 from hands3d.association.pairing import StereoCandidates, stereo_candidates
 from hands3d.association.params import AssociationParams
@@ -243,7 +251,9 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
     side_scores = [side_score([tr], views, params) for tr in kept]
     groups_idx = stitch_tracks(kept, side_scores, max_gap_frames=params.stitch_max_gap_frames,
                                gate_mm=params.stitch_gate_mm, speed_mm=params.stitch_speed_mm,
-                               min_side_evidence=params.side_min_evidence, stereo_overlap=params.stitch_stereo_gaps)
+                               min_side_evidence=params.side_min_evidence, stereo_overlap=params.stitch_stereo_gaps,
+                               persons=person_positions(forearm_anchors([[tr] for tr in kept], params)[0]),
+                               person_margin_mm=params.stitch_person_margin_mm)
     groups = [[kept[k] for k in g] for g in groups_idx]
     if params.stitch_stereo_gaps:
         settled = sum(resolve_overlaps(g, tracker.used) for g in groups)

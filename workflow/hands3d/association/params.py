@@ -46,6 +46,8 @@ class AssociationParams(Settings, section="association"):
     stitch_gate_mm: float = 150.0  # centroid distance allowed across a gap ...
     stitch_speed_mm: float = 10.0  # ... plus this per gap frame
     stitch_stereo_gaps: bool = True  # gaps between tracklets counted between their triangulated frames only
+    stitch_person_margin_mm: float | None = 100.0  # tracklets whose forearm anchors lie at least this far on the two
+    # persons' opposite sides are not stitched (None: off)
     merge_overlapping: bool = True  # merge tracks that overlap in time but agree in 2D (one hand, two tracks)
     merge_min_agreement: float = 0.6  # fraction of each one's detections that must lie on the other's hand
     extend_backward: bool = True  # attach one-view detections before a track's first triangulated frame

@@ -184,14 +184,17 @@ def triangulated_frames(group: Sequence[Track]) -> np.ndarray:
 
 
 def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_frames: int, gate_mm: float,
-                  speed_mm: float, min_side_evidence: float, stereo_overlap: bool = False) -> list[list[int]]:
+                  speed_mm: float, min_side_evidence: float, stereo_overlap: bool = False,
+                  persons: Sequence[float] | None = None, person_margin_mm: float | None = None) -> list[list[int]]:
     """Join tracklets of the same hand separated by a gap, globally (Hungarian on ends x starts).
 
     tracks: confirmed tracks; sides: (T,) side score per track (> 0 Right). A tracklet's end may join a
     later tracklet's start when the gap is at most `max_gap_frames` frames, the centroid moved at most
-    ``gate_mm + speed_mm * gap`` and the two are not confidently of opposite sides. With `stereo_overlap`, the gap
-    is counted between triangulated frames only (one-view detections of the two may overlap in time: settle them
-    with :func:`resolve_overlaps`).
+    ``gate_mm + speed_mm * gap``, the two are not confidently of opposite sides and, with `persons` ((T,) where
+    each tracklet lies between the two persons, mm, opposite signs for different persons, NaN unknown:
+    :func:`hands3d.association.identity.person_positions`) and `person_margin_mm`, not both at least that far
+    on opposite persons' sides. With `stereo_overlap`, the gap is counted between triangulated frames only
+    (one-view detections of the two may overlap in time: settle them with :func:`resolve_overlaps`).
     Returns groups of indices into `tracks`, each group one hand, in time order.
     """
     n = len(tracks)
@@ -215,6 +218,10 @@ def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_fr
     opposite = (np.abs(side[:, None]) >= min_side_evidence) & (np.abs(side[None, :]) >= min_side_evidence) & (
         np.sign(side[:, None]) != np.sign(side[None, :]))
     ok = (gap > 0) & (gap <= max_gap_frames) & ~opposite & np.isfinite(dist)
+    if persons is not None and person_margin_mm is not None:
+        where = np.asarray(persons, dtype=np.float64)
+        sure = np.abs(where) >= person_margin_mm  # False for NaN
+        ok &= ~(sure[:, None] & sure[None, :] & (np.sign(where[:, None]) != np.sign(where[None, :])))
     cost = np.where(ok, dist, np.inf)
     links = assign(cost, gate_mm + speed_mm * np.maximum(stereo_gap, 0))
     nxt = {a: b for a, b in links}
