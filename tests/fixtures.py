@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from hands3d.association.associate import AssociationParams, associate
 from hands3d.body_skeleton import N_BODY_LANDMARKS
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import project
@@ -187,6 +188,12 @@ def render_detections(hands: dict[str, np.ndarray], *, seed: int = 0, noise_px: 
                                                            "wy", "wz", "handedness", "handedness_score"]).astype(
             {"frame": "int32", "detection": "int8", "landmark": "int8"})
     return tables, pd.DataFrame(truth, columns=["frame", "camera", "detection", "key"])
+
+
+def associated(landmarks: dict[str, pd.DataFrame], truth: pd.DataFrame, params: AssociationParams) -> pd.DataFrame:
+    """The association's tracks table of :func:`render_detections`' output (CAMERAS), each row with its true hand
+    (`key`)."""
+    return associate(landmarks, CAMERAS, params).merge(truth, on=["frame", "camera", "detection"])
 
 
 def mediapipe_world(joints: np.ndarray, camera: Camera) -> np.ndarray:

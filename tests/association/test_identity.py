@@ -8,10 +8,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hands3d.association.associate import AssociationParams, associate
+from hands3d.association.associate import AssociationParams
 from hands3d.association.identity import persons_together
 
-from fixtures import CAMERAS, render_detections, scene
+from fixtures import CAMERAS, associated, render_detections, scene
 
 CROWD_MM = AssociationParams().crowd_mm
 
@@ -50,7 +50,7 @@ def test_one_person_in_stereo_and_the_other_seen_by_one_camera(seed):
     landmarks, truth = render_detections(hands, seed=seed, drop=drop, world=True)
 
     def persons(params):
-        m = associate(landmarks, CAMERAS, params).merge(truth, on=["frame", "camera", "detection"])
+        m = associated(landmarks, truth, params)
         assert (m.groupby("hand_id")["key"].nunique() == 1).all()  # every hand_id is one true hand
         return m.groupby("key")["person"].agg(lambda p: p.mode().iloc[0])
 

@@ -8,12 +8,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from hands3d.association.associate import AssociationParams, associate
+from hands3d.association.associate import AssociationParams
 from hands3d.association.one_view import OneViewHand, label_side, person_votes, place_by_person, split_person_changes
 from hands3d.association.pairing import stereo_candidates
 from hands3d.association.views import load_views
 
-from fixtures import CAMERAS, hand_pose, render_detections, scene, smooth
+from fixtures import CAMERAS, associated, hand_pose, render_detections, scene, smooth
 
 CENTRE = {0: np.array([-530.0, 0.0, 1300.0]), 1: np.array([530.0, 0.0, 1300.0])}
 
@@ -53,7 +53,7 @@ def test_a_hand_one_view_always_mislabels_gets_its_side_from_its_geometry():
     landmarks, truth = _mislabelled_in_camera_2(seed=5)
 
     def run(params):
-        return associate(landmarks, CAMERAS, params).merge(truth, on=["frame", "camera", "detection"])
+        return associated(landmarks, truth, params)
 
     m = run(replace(AssociationParams(), mixed_label_side_weight=0.0))
     assert set(m.loc[m["key"] == "0/Right", "side"]) == {"Left"}  # the failure: the labels' tie falls wrong
@@ -109,7 +109,7 @@ def test_a_one_view_hand_continued_by_the_partners_hand_is_cut_and_each_part_get
     landmarks, truth = _one_view_hand_continued_by_the_partners()
 
     def run(params):
-        return associate(landmarks, CAMERAS, params).merge(truth, on=["frame", "camera", "detection"])
+        return associated(landmarks, truth, params)
 
     m = run(replace(AssociationParams(), one_view_person_change_evidence=0.0))
     left, right = m[m["key"] == "0/Left"], m[m["key"] == "1/Right"]

@@ -8,10 +8,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from hands3d.association.associate import AssociationParams, associate
+from hands3d.association.associate import AssociationParams
 from hands3d.association.tracks import Track, release_unverified, resolve_overlaps, stitch_tracks
 
-from fixtures import CAMERAS, hand_pose, render_detections, scene, smooth
+from fixtures import associated, hand_pose, render_detections, scene, smooth
 
 
 def _track(index: int, stereo: list[int], mono: list[int]) -> Track:
@@ -53,7 +53,7 @@ def test_a_one_view_hand_that_a_lost_track_took_gets_its_own_track_person_and_si
     landmarks, truth = _hand_taken_over_by_a_one_view_hand()
 
     def by_hand(params):
-        m = associate(landmarks, CAMERAS, params).merge(truth, on=["frame", "camera", "detection"])
+        m = associated(landmarks, truth, params)
         right_id = m.loc[m["key"] == "0/Right", "hand_id"].mode().iloc[0]
         return m, right_id
 

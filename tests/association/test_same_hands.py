@@ -7,10 +7,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from hands3d.association.associate import AssociationParams, _join_same_hands, associate
+from hands3d.association.associate import AssociationParams, _join_same_hands
 from hands3d.association.tracks import Track, same_stereo_hands
 
-from fixtures import CAMERAS, render_detections, scene, wobble
+from fixtures import associated, render_detections, scene, wobble
 
 
 def _group(index: int, stereo: range) -> list[Track]:
@@ -60,7 +60,7 @@ def test_a_hand_that_jumps_after_a_short_gap_keeps_one_id():
     landmarks, truth = render_detections(hands, seed=4, world=True)
 
     def ids(params):
-        m = associate(landmarks, CAMERAS, params).merge(truth, on=["frame", "camera", "detection"])
+        m = associated(landmarks, truth, params)
         return m.groupby("key")["hand_id"].nunique().to_dict(), m
 
     off, m_off = ids(replace(AssociationParams(), same_hand_max_overlap=None))

@@ -8,11 +8,11 @@ from dataclasses import replace
 
 import numpy as np
 
-from hands3d.association.associate import AssociationParams, associate
+from hands3d.association.associate import AssociationParams
 from hands3d.association.identity import person_positions, split_persons
 from hands3d.association.tracks import Track, stitch_tracks
 
-from fixtures import CAMERAS, hand_pose, render_detections, scene, smooth
+from fixtures import CAMERAS, associated, hand_pose, render_detections, scene, smooth
 
 
 def _cloud(centre, n: int, seed: int, spread: float = 30.0) -> np.ndarray:
@@ -77,7 +77,7 @@ def test_a_partner_hand_seen_in_stereo_after_a_lost_hand_left_is_not_stitched_to
     landmarks, truth = _partner_hand_where_a_lost_hand_was()
 
     def hands_of(params):
-        m = associate(landmarks, CAMERAS, params).merge(truth, on=["frame", "camera", "detection"])
+        m = associated(landmarks, truth, params)
         lost = m.loc[m["key"] == "1/Right", "hand_id"].mode().iloc[0]
         reaching = m[(m["key"] == "0/Right") & (m["frame"] >= 55)]
         return m, lost, reaching
