@@ -43,8 +43,9 @@ Method, per frame ``t``:
    triangulated frames, and where a one-view tail of one tracklet overlaps the next one, each frame's detection
    stays with the tracklet whose triangulated frame is nearer; two tracklets whose forearm anchors (step 6) lie
    at least ``stitch_person_margin_mm`` on opposite sides of the split between the two persons, made over the
-   tracklets, are not stitched: the partner's hand, seen in stereo where a lost hand was, is not that hand); tracks are extended backwards in time with one-view
-   detections before their first triangulated frame (``extend_backward``).
+   tracklets, are not stitched: the partner's hand, seen in stereo where a lost hand was, is not that hand);
+   tracks are extended backwards in time with one-view detections before their first triangulated frame
+   (``extend_backward``).
    Cross-view repair (``repair_splits``, :mod:`hands3d.association.repair`): once the session is tracked, a
    run of clear stereo pairs (each detection's unique best pair) whose two views sit on two different tracks,
    one of which holds an incompatible detection in the other view, is given the one track its 3D positions
