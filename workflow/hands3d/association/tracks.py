@@ -215,13 +215,9 @@ def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_fr
     stereo_gap = np.array([t.stereo_frames[0] for t in tracks])[None, :] - np.array(
         [t.stereo_frames[-1] for t in tracks])[:, None]
     dist = np.linalg.norm(end_c[:, None, :] - start_c[None, :, :], axis=-1)
-    opposite = (np.abs(side[:, None]) >= min_side_evidence) & (np.abs(side[None, :]) >= min_side_evidence) & (
-        np.sign(side[:, None]) != np.sign(side[None, :]))
-    ok = (gap > 0) & (gap <= max_gap_frames) & ~opposite & np.isfinite(dist)
+    ok = (gap > 0) & (gap <= max_gap_frames) & ~_confident_opposites(side, min_side_evidence) & np.isfinite(dist)
     if persons is not None and person_margin_mm is not None:
-        where = np.asarray(persons, dtype=np.float64)
-        sure = np.abs(where) >= person_margin_mm  # False for NaN
-        ok &= ~(sure[:, None] & sure[None, :] & (np.sign(where[:, None]) != np.sign(where[None, :])))
+        ok &= ~_confident_opposites(np.asarray(persons, dtype=np.float64), person_margin_mm)
     cost = np.where(ok, dist, np.inf)
     links = assign(cost, gate_mm + speed_mm * np.maximum(stereo_gap, 0))
     nxt = {a: b for a, b in links}
@@ -237,6 +233,12 @@ def stitch_tracks(tracks: Sequence[Track], sides: Sequence[float], *, max_gap_fr
     if links:
         log.info("stitched %d tracklet gap(s): %d tracklets -> %d hands", len(links), n, len(groups))
     return groups
+
+
+def _confident_opposites(score: np.ndarray, at_least: float) -> np.ndarray:
+    """(T, T) bool: both scores (T,) at least `at_least` in size and of opposite signs (False where either is NaN)."""
+    sure = np.abs(score) >= at_least
+    return sure[:, None] & sure[None, :] & (np.sign(score[:, None]) != np.sign(score[None, :]))
 
 
 def same_stereo_hands(groups: Sequence[Sequence[Track]], persons: Sequence[int], sides: Sequence[str],
