@@ -104,15 +104,14 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     palm = nanmedian_last(np.linalg.norm(points[:, PALM_MCPS] - points[:, :1], axis=-1))
     median_error = nanmedian_last(np.where(np.isfinite(error), error, np.nan))
     consistent = (n_good >= params.min_landmarks) & np.isfinite(median_error)
-    admissible = consistent & (palm >= params.min_palm_mm) & (palm <= params.max_palm_mm)
-    cost = np.where(admissible, median_error, np.inf)
+    fill_cost = np.where(consistent, median_error, np.inf)
     # a pair whose views look like two hands costs more: on development seeds 1-24, with 5 px, hand-frames matching
     # no true hand 86 -> 57 and matching one 6331 -> 6357 (whole workflow)
     two_hands = np.zeros(n, dtype=bool)
     ok = np.flatnonzero(consistent)
     two_hands[ok] = look_like_two_hands(view_a, view_b, row_a[ok], row_b[ok], params.two_hands_world_agreement)
-    cost[two_hands] += params.two_hands_penalty_px
-    fill_cost = np.where(consistent, median_error, np.inf) + np.where(two_hands, params.two_hands_penalty_px, 0.0)
+    fill_cost[two_hands] += params.two_hands_penalty_px
+    cost = np.where((palm >= params.min_palm_mm) & (palm <= params.max_palm_mm), fill_cost, np.inf)  # admissible
     starts = np.flatnonzero(np.r_[True, frame[1:] != frame[:-1]])
     stops = np.r_[starts[1:], n]
     bounds = {int(frame[s]): (int(s), int(e)) for s, e in zip(starts, stops)}
