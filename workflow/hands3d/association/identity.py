@@ -56,8 +56,7 @@ def person_positions(anchors: list[np.ndarray]) -> np.ndarray:
     two-means of :func:`split_persons` finds among the hands with anchors (halfway between the first person's last
     hand and the second's first). Hands of different persons have opposite signs (which is which is arbitrary);
     NaN for a hand without anchors, all NaN with fewer than two hands with anchors."""
-    position = _positions_along_persons(anchors) if sum(len(a) for a in anchors) >= 2 else np.full(len(anchors),
-                                                                                                   np.nan)
+    position = _positions_along_persons(anchors)
     known = np.flatnonzero(np.isfinite(position))
     if known.size < 2:
         return np.full(len(anchors), np.nan)
@@ -68,7 +67,9 @@ def person_positions(anchors: list[np.ndarray]) -> np.ndarray:
 
 def _positions_along_persons(anchors: list[np.ndarray]) -> np.ndarray:
     """(H,) median position of each hand's forearm anchors (F, 3) along the principal axis of all anchors (NaN for a
-    hand without anchors)."""
+    hand without anchors; all NaN without anchors at all)."""
+    if not any(len(a) for a in anchors):
+        return np.full(len(anchors), np.nan)
     all_anchors = np.concatenate([a for a in anchors if len(a)])
     centred = all_anchors - all_anchors.mean(axis=0)
     axis = np.linalg.svd(centred, full_matrices=False)[2][0]
