@@ -89,8 +89,9 @@ def match_hands(reconstructed: HandFrames, truth: HandFrames, threshold: float) 
         with np.errstate(invalid="ignore"), warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN pairs: no common landmark
             cost = np.nanmean(np.linalg.norm(diff, axis=-1), axis=-1) if diff.size else np.zeros((0, 0))
-        # gated before the assignment (a pair at or beyond the threshold is impossible, not merely expensive: with
-        # its cost in the sum, a ghost could take a hand's truth and leave the hand unmatched)
+        # assign gates before its Hungarian (a pair beyond the threshold is impossible, not merely expensive: with
+        # its cost in the sum, a ghost could take a hand's truth and leave the hand unmatched); the mask keeps the
+        # threshold strict (assign keeps cost <= gate)
         cost = np.where(np.isfinite(cost) & (cost < threshold), cost, np.inf)
         for i, j in assign(cost, threshold):
             out.append((int(rec_rows[i]), int(gt_rows[j]), int(frame), float(cost[i, j])))

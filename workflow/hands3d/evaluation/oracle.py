@@ -69,9 +69,9 @@ def associate_oracle(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Ca
             d = np.linalg.norm(view.pixels[det_rows][:, None] - projected[hands][None], axis=-1)
             with np.errstate(invalid="ignore"):
                 cost = nanmedian_last(np.where(np.isfinite(d), d, np.nan))
-            # gated before the assignment: a pair beyond match_px is impossible, not merely expensive (with its cost
-            # in the sum, a hand no detection matches could take a duplicate detection that matches another hand
-            # better and leave it the worse one)
+            # assign gates before its Hungarian: a pair beyond match_px is impossible, not merely expensive (with its
+            # cost in the sum, a hand no detection matches could take a duplicate detection that matches another hand
+            # better and leave it the worse one); the mask keeps the threshold strict (assign keeps cost <= gate)
             for i, j in assign(np.where(cost < match_px, cost, np.inf), match_px):
                 h = hands[j]
                 out["frame"].append(int(f))
