@@ -269,11 +269,13 @@ mono:
   depth_sigma_growth_mm: 5.0     # ... growing by this much per frame from the track's nearest stereo frame
   from_size: false               # true: further from stereo, or in a track never seen in stereo, depth from
                                  # the hand's size in the image (its link lengths); off by default: its errors
-                                 # (median 50-170 mm on renders) make ghosts (README "One-view hands")
+                                 # (a hand never seen in stereo: median 160-190 mm on the scenario benchmark,
+                                 # 8-9 % of the distance with the person's other hand's size) make ghosts
+                                 # (README "One-view hands", "What limits depth from size")
   size_sigma_track: 0.07         # relative uncertainty of that size (its depth_sigma_mm) by where the lengths
-  size_sigma_person: 0.08        # come from: the track's stereo frames, the person's other hand, the
-  size_sigma_session: 0.12       # session's other hands, MediaPipe's world landmarks (README "One-view hands")
-  size_sigma_mediapipe: 0.2
+  size_sigma_person: 0.13        # come from: the track's stereo frames, the person's other hand, the
+  size_sigma_session: 0.3        # session's other hands, MediaPipe's world landmarks (README "One-view hands")
+  size_sigma_mediapipe: 0.4
   from_body: true                # one-view hand-frames the stereo prediction did not place (however far from
                                  # stereo) whose person's body another camera sees (persons first): depth from
                                  # the body's wrist there, triangulated with the hand's wrist, combined with the

@@ -165,7 +165,7 @@ def test_a_hand_one_camera_sees_all_session_is_placed_at_its_body_wrist(right_si
         # stated more certain than that size, keeps the depth within a fifth of that error
         assert np.median(along) < 0.03 * depth
         assert np.abs(along).max() < 0.2 * 0.15 * depth
-    assert (sigma > 0).all() and (sigma < 0.08 * depth).all()  # below the size's own (8 % of the distance)
+    assert (sigma > 0).all() and (sigma < 0.08 * depth).all()  # well below the size's own (13 % of the distance)
     # off: as without bodies
     off = replace(params, mono=replace(params.mono, from_body=False))
     assert (reconstruct_session(landmarks, tracks, rig, off, wrists).hands3d["hand_id"] == hand_id).sum() == 0

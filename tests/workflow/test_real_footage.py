@@ -172,7 +172,7 @@ def test_a_hand_left_to_one_camera_is_placed_at_its_body_wrist(persons_first):
     assert (body["recall"] > 0).sum() >= len(body) // 2
     along = pooled.loc[pooled["variant"] == "body", "along"].to_numpy()
     sigma = pooled.loc[pooled["variant"] == "body", "sigma"].to_numpy()
-    # measured on all 100 frames: median 34 mm at 3.3 m (the hand's size alone: 376 mm), 78 % within one sigma;
+    # measured on all 100 frames: median 34 mm at 3.3 m (the hand's size alone: 376 mm), 77 % within one sigma;
     # on these 36 frames 31 hand-frames, median 28 mm, 61 % within one sigma (bounds loose: MediaPipe's output
     # differs between CPUs)
     assert along.size >= 10 and np.median(np.abs(along)) < 100.0

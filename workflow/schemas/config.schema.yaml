@@ -233,9 +233,9 @@ properties:
       depth_sigma_growth_mm: {type: number, minimum: 0, default: 5.0}
       from_size: {type: boolean, default: false}
       size_sigma_track: {type: number, exclusiveMinimum: 0, default: 0.07}
-      size_sigma_person: {type: number, exclusiveMinimum: 0, default: 0.08}
-      size_sigma_session: {type: number, exclusiveMinimum: 0, default: 0.12}
-      size_sigma_mediapipe: {type: number, exclusiveMinimum: 0, default: 0.2}
+      size_sigma_person: {type: number, exclusiveMinimum: 0, default: 0.13}
+      size_sigma_session: {type: number, exclusiveMinimum: 0, default: 0.3}
+      size_sigma_mediapipe: {type: number, exclusiveMinimum: 0, default: 0.4}
       from_body: {type: boolean, default: true}
       body_wrist_sigma_px: {type: number, exclusiveMinimum: 0, default: 15.0}
       body_wrist_gate_px: {type: [number, "null"], exclusiveMinimum: 0, default: 20.0}

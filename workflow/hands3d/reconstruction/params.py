@@ -93,9 +93,9 @@ class MonoParams(Settings, section="mono"):
     # relative uncertainty of the hand's size by where its lengths come from: the track's own stereo frames, the
     # same person's other hand, the session's other hands, MediaPipe's world landmarks (README "One-view hands")
     size_sigma_track: float = 0.07
-    size_sigma_person: float = 0.08
-    size_sigma_session: float = 0.12
-    size_sigma_mediapipe: float = 0.2
+    size_sigma_person: float = 0.13
+    size_sigma_session: float = 0.3
+    size_sigma_mediapipe: float = 0.4
     # one-view hand-frames the stereo prediction did not place, however far from stereo, whose person's body
     # another camera sees (persons first): the depth also from the body's wrist in those views, triangulated with
     # the hand's wrist (hands3d.reconstruction.body_wrists), combined with the size's by their uncertainties
