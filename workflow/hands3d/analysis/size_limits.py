@@ -28,7 +28,7 @@ often that error lies within the stated depth_sigma_mm.
 Errors add: a hand never seen in stereo, placed with its person's other hand's size, is off by both at once.
 Printed in mm at `--distance-mm` (the issue's 1.3 m) as well.
 
-    python -m hands3d.analysis.size_limits --workdir bench-size5 --seeds 5000-5029
+    python -m hands3d.analysis.size_limits --workdir BENCH --seeds 5000-5029
 """
 
 from __future__ import annotations
