@@ -153,14 +153,17 @@ def one_view_errors(obs: HandObservations, lengths: dict[int, np.ndarray], truth
     ids = hands.keys["hand_id"].to_numpy()
     seen_in_stereo = set(ids[hands.method == "stereo"].tolist())
     _, source = hand_sizes(obs.keys, lengths, obs.world)
-    source_of = dict(zip(obs.keys["hand_id"].to_numpy().tolist(), source.tolist()))
+    source_of = pd.Series(source, index=obs.keys["hand_id"].to_numpy()).groupby(level=0).first()
+    name_of = pd.Series([SIZE_SOURCES[s] if s >= 0 else "none" for s in source_of], index=source_of.index)
+    name_of[name_of.index.isin(list(seen_in_stereo))] = "stereo"
     gt = stack_points(truth, ["frame", "person", "side"])
-    gt_index = {(int(f), int(p) * 2 + (s == "Right")): i
-                for i, (f, p, s) in enumerate(gt.keys[["frame", "person", "side"]].itertuples(index=False))}
+    gt_keys = pd.DataFrame({"frame": gt.keys["frame"].to_numpy(), "gt_row": np.arange(len(gt.keys)),
+                            "hand_id": gt.keys["person"].to_numpy().astype(int) * 2 + (gt.keys["side"] == "Right")})
     one_view = np.flatnonzero((hands.method == "mono") & (hands.reference >= 0))
-    match = np.array([gt_index.get((int(f), int(h)), -1)
-                      for f, h in zip(hands.keys["frame"].to_numpy()[one_view], ids[one_view])], dtype=int)
-    one_view, match = one_view[match >= 0], match[match >= 0]
+    keys = pd.DataFrame({"frame": hands.keys["frame"].to_numpy()[one_view], "hand_id": ids[one_view]})
+    match = keys.merge(gt_keys, on=["frame", "hand_id"], how="left")["gt_row"].to_numpy()
+    found = np.isfinite(match)
+    one_view, match = one_view[found], match[found].astype(int)
     points, true = hands.points[one_view], gt.points[match]
     centres = np.stack([c.center for c in cameras])[hands.reference[one_view]]
     ray = true[:, 0] - centres
@@ -169,11 +172,9 @@ def one_view_errors(obs: HandObservations, lengths: dict[int, np.ndarray], truth
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         error = np.nanmean(np.linalg.norm(points - true, axis=-1), axis=1)
-    names = [("stereo" if h in seen_in_stereo else SIZE_SOURCES[source_of[h]] if source_of[h] >= 0 else "none")
-             for h in ids[one_view].tolist()]
     return pd.DataFrame({"hand_id": ids[one_view], "frame": hands.keys["frame"].to_numpy()[one_view],
-                         "source": names, "error_mm": error, "depth_mm": depth, "along_mm": along,
-                         "depth_sigma_mm": hands.depth_sigma[one_view, 0]})
+                         "source": name_of.reindex(ids[one_view]).to_numpy(), "error_mm": error, "depth_mm": depth,
+                         "along_mm": along, "depth_sigma_mm": hands.depth_sigma[one_view, 0]})
 
 
 def session_figures(workdir: Path, session: str, params: ReconstructionParams
