@@ -44,6 +44,7 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
+from hands3d.analysis.one_view_study import hand_ids
 from hands3d.evaluation.oracle import associate_oracle
 from hands3d.geometry.camera import Camera
 from hands3d.handframes import stack_points
@@ -158,7 +159,7 @@ def one_view_errors(obs: HandObservations, lengths: dict[int, np.ndarray], truth
     name_of[name_of.index.isin(list(seen_in_stereo))] = "stereo"
     gt = stack_points(truth, ["frame", "person", "side"])
     gt_keys = pd.DataFrame({"frame": gt.keys["frame"].to_numpy(), "gt_row": np.arange(len(gt.keys)),
-                            "hand_id": gt.keys["person"].to_numpy().astype(int) * 2 + (gt.keys["side"] == "Right")})
+                            "hand_id": hand_ids(gt.keys)})
     one_view = np.flatnonzero((hands.method == "mono") & (hands.reference >= 0))
     keys = pd.DataFrame({"frame": hands.keys["frame"].to_numpy()[one_view], "hand_id": ids[one_view]})
     match = keys.merge(gt_keys, on=["frame", "hand_id"], how="left")["gt_row"].to_numpy()
@@ -187,8 +188,8 @@ def session_figures(workdir: Path, session: str, params: ReconstructionParams
     tracks = associate_oracle(data.landmarks, data.cameras, data.ground_truth)
     obs = gather_observations(data.landmarks, tracks, data.cameras)
     hands = bones(stereo(Hands.empty(len(data.cameras)), obs, data.cameras, params), obs, data.cameras, params)
-    scenario = json.loads((workdir / "renders" / session / "scenario.json").read_text())
-    scale = {int(h["person"]) * 2 + (h["side"] == "Right"): float(h["scale"]) for h in scenario["hands"]}
+    drawn = pd.DataFrame(json.loads((workdir / "renders" / session / "scenario.json").read_text())["hands"])
+    scale = dict(zip(hand_ids(drawn).tolist(), drawn["scale"].astype(float)))
     lengths = pd.DataFrame([{"session": session, "person": hand_id // 2, "side": "Right" if hand_id % 2 else "Left",
                              "bones": float(np.sum(value[:N_BONES])), "true_scale": scale[hand_id]}
                             for hand_id, value in hands.lengths.items() if np.isfinite(value).all()],
