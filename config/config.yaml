@@ -212,6 +212,10 @@ association:
   side_evidence_scale: 0.15    # chirality giving a full vote for one frame
   side_label_weight: 0.5    # MediaPipe label weight, in frames of evidence (a tie-breaker)
   mixed_label_side_weight: 0.5    # weight of the 3D side vote of a pair whose two views' MediaPipe labels differ
+  agreeing_labels_side_weight: 0.5    # added to the 3D side vote (in [-1, 1]) of a pair whose two views' MediaPipe
+                                      # labels agree, towards their side, the sum clipped to [-1, 1]: a flat or
+                                      # stretched hand's chirality misleads, two agreeing labels rarely do (0: the
+                                      # labels only break ties; 1 cancels a full geometric vote)
   side_min_evidence: 3.0    # |side score| above which two tracklets are confidently of one side
   side_mismatch_mm: 40.0    # added to a hand-to-track distance whose side contradicts the track's
   side_change_evidence: 5.0    # a track whose 3D hands vote this many frames for one side, then as many for the

@@ -8,10 +8,13 @@ from dataclasses import replace
 import numpy as np
 
 from hands3d.association.associate import AssociationParams, associate
+from hands3d.association.pairing import stereo_candidates
 from hands3d.association.side_changes import side_change_points, split_side_changes
 from hands3d.association.tracks import Track
+from hands3d.association.views import load_views
+from hands3d.geometry.handedness import chirality
 
-from fixtures import CAMERAS, hand_pose, render_detections, scene, smooth
+from fixtures import CAMERAS, associated, hand_pose, render_detections, scene, smooth
 
 
 def test_change_point_is_where_the_side_changes():
@@ -93,3 +96,53 @@ def test_a_track_that_takes_another_hand_is_cut_into_two_hands():
     assert (by_key["side"] == by_key.index.str.split("/").str[1]).all()  # with its own side ...
     persons = by_key["person"]
     assert persons["0/Right"] == persons["0/Left"] != persons["1/Left"] == persons["1/Right"]  # ... and person
+
+
+def _flat_stretch(curl_in_stretch: float, labels: str = "true", n: int = 90, seed: int = 5):
+    """Person 0's right hand stretches its fingers back (frames 30-65): its triangulated chirality then looks like a
+    left hand's (-0.13 here; the renders' flat hands triangulate to -0.1 to -0.4 from MediaPipe's landmarks), while
+    both views go on labelling it by its side."""
+    hands = scene(n, seed=seed)
+    wrists = hands["0/Right"][:, 0].copy()
+    curl = 0.35 + 0.3 * np.sin(np.arange(n) / 8.0)
+    curl[30:66] = curl_in_stretch
+    hands["0/Right"] = np.array([hand_pose("Right", wrists[f], np.array([1.0, 0.0, 0.0]), curl[f])
+                                 for f in range(n)])
+    return render_detections(hands, seed=seed, labels=labels)
+
+
+def test_a_stretch_whose_chirality_misleads_is_not_cut_off_when_both_views_label_the_hand_alike():
+    landmarks, truth = _flat_stretch(-0.3)
+    assert chirality(hand_pose("Right", np.zeros(3), np.array([1.0, 0.0, 0.0]), -0.3)) < 0  # left-looking
+    without = associated(landmarks, truth, replace(AssociationParams(), agreeing_labels_side_weight=0.0))
+    mine = without[without["key"] == "0/Right"]
+    # the failure: the stretch is cut off into a hand of its own, of the wrong side
+    assert mine["hand_id"].nunique() == 2 and "Left" in set(mine["side"])
+    assert set(mine.loc[mine["frame"].between(30, 65), "side"]) == {"Left"}
+    m = associated(landmarks, truth, AssociationParams())  # agreeing labels vote 0.5 by default
+    for key, g in m.groupby("key"):
+        assert g["hand_id"].nunique() == 1 and set(g["side"]) == {key.split("/")[1]}, key
+
+
+def test_agreeing_labels_that_are_wrong_do_not_outvote_clear_geometry():
+    """Both views label every hand wrongly (a mirrored camera setting): the side still comes from the geometry."""
+    landmarks, truth = _flat_stretch(0.35, labels="swapped")
+    m = associated(landmarks, truth, AssociationParams())
+    for key, g in m.groupby("key"):
+        assert g["hand_id"].nunique() == 1 and set(g["side"]) == {key.split("/")[1]}, key
+    # at weight 1 the labels cancel a full geometric vote, and their tie-break then gives every hand the wrong side
+    full = associated(landmarks, truth, replace(AssociationParams(), agreeing_labels_side_weight=1.0))
+    wrong = full.groupby("key").apply(lambda g: (g["side"] != g.name.split("/")[1]).mean(), include_groups=False)
+    assert (wrong > 0.5).all()
+
+
+def test_pairs_whose_views_labels_agree_vote_towards_them_by_the_set_weight():
+    landmarks, _ = _flat_stretch(-0.3)
+    views = load_views(landmarks, CAMERAS)
+    plain = stereo_candidates(views[0], views[1], replace(AssociationParams(), agreeing_labels_side_weight=0.0))
+    cand = stereo_candidates(views[0], views[1], AssociationParams())
+    a, b = views[0].label[cand.row_a], views[1].label[cand.row_b]
+    agree = a * b > 0
+    assert agree.any() and (~agree).any()  # pairs of one hand, and pairs of two hands labelled differently
+    np.testing.assert_allclose(cand.side_vote[agree], np.clip(plain.side_vote[agree] + 0.5 * a[agree], -1.0, 1.0))
+    np.testing.assert_array_equal(cand.side_vote[~agree], plain.side_vote[~agree])

@@ -180,6 +180,7 @@ properties:
       side_evidence_scale: {type: number, exclusiveMinimum: 0, default: 0.15}
       side_label_weight: {type: number, minimum: 0, default: 0.5}
       mixed_label_side_weight: {type: number, minimum: 0, maximum: 1, default: 0.5}
+      agreeing_labels_side_weight: {type: number, minimum: 0, maximum: 1, default: 0.5}
       side_min_evidence: {type: number, minimum: 0, default: 3.0}
       side_mismatch_mm: {type: number, minimum: 0, default: 40.0}
       persons_together: {type: boolean, default: true}

@@ -61,8 +61,9 @@ Method, per frame ``t``:
    joins them back when their person and side are the hand's.
 5. Side per track (:mod:`hands3d.geometry.handedness`): each triangulated frame votes with its 3D chirality
    (``side_evidence_scale`` gives a full vote), with weight ``mixed_label_side_weight`` when the two views'
-   MediaPipe labels disagree (one of them may be a mirror-image fit); MediaPipe's labels only break ties
-   (``side_label_weight``).
+   MediaPipe labels disagree (one of them may be a mirror-image fit), and ``agreeing_labels_side_weight`` more
+   towards the labels' side when they agree (the vote clipped to [-1, 1]: a flat or stretched hand's chirality
+   misleads, two agreeing labels rarely do); otherwise MediaPipe's labels only break ties (``side_label_weight``).
 6. Person per track: each person's hands live on their own side of the table, and a hand points away from
    its owner, so the "forearm anchor" (wrist moved ``forearm_mm`` back against the wrist->middle-MCP
    direction) of one person's hands clusters far from the other's. Tracks are split in two along the

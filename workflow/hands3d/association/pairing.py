@@ -26,7 +26,8 @@ class StereoCandidates:
     row_a, row_b: (P,) detection rows; frame: (P,); points: (P, 21, 3); cost: (P,) median landmark
     reprojection error px (inf if inadmissible), plus ``two_hands_penalty_px`` where two_hands; side_vote: (P,) in
     [-1, 1], the clipped :func:`hands3d.geometry.handedness.chirality` of the triangulated hand (> 0 right), times
-    ``mixed_label_side_weight`` when the two views' MediaPipe labels disagree; two_hands: (P,) bool, a pair whose
+    ``mixed_label_side_weight`` when the two views' MediaPipe labels disagree, plus ``agreeing_labels_side_weight``
+    towards their side when they agree (clipped to [-1, 1] again); two_hands: (P,) bool, a pair whose
     landmarks reproject consistently (admissible or not) and whose two views look like two different hands
     (:func:`look_like_two_hands` with ``two_hands_world_agreement``). bounds: frame -> (start, stop) slice of the
     frame's pairs. fill_cost: (P,) the cost without the palm's plausible range (inf only where the pair's landmarks
@@ -50,6 +51,14 @@ def labels_differ(view_a: ViewDetections, view_b: ViewDetections, row_a: np.ndar
     """(P,) bool per pair (detection row_a[p] of view_a, row_b[p] of view_b): their MediaPipe labels are opposite
     (an unknown label, 0, differs from nothing)."""
     return view_a.label[row_a] * view_b.label[row_b] < 0
+
+
+def agreeing_label(view_a: ViewDetections, view_b: ViewDetections, row_a: np.ndarray, row_b: np.ndarray
+                   ) -> np.ndarray:
+    """(P,) per pair: +1 where both views' MediaPipe labels say "Right", -1 where both say "Left", 0 otherwise
+    (labels differing or unknown)."""
+    both = view_a.label[row_a] * view_b.label[row_b] > 0
+    return np.where(both, view_a.label[row_a], 0).astype(np.float64)
 
 
 def world_agreement(views: Sequence[ViewDetections], row_a: np.ndarray, row_b: np.ndarray) -> np.ndarray:
@@ -122,6 +131,12 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     # labels, 88 % with disagreeing ones: weak evidence, but a hand that one view mislabels most of the time
     # otherwise casts almost no vote.)
     side_vote[labels_differ(view_a, view_b, row_a, row_b)] *= params.mixed_label_side_weight
+    # Two views labelling the hand alike are rarely both wrong, while a flat or stretched hand's chirality often is:
+    # of the true pairs of seeds 4000-6029, agreeing labels were right in 98.4 %, the sign of chirality in 68 % where
+    # |chirality| < 0.15 and 84 % where it is 0.15-0.3. Such a stretch once voted a whole part of a track to the
+    # other side, and the side-change cut made it a hand of its own (seed6000, frames 56-90).
+    agreeing = agreeing_label(view_a, view_b, row_a, row_b)
+    side_vote = np.clip(side_vote + params.agreeing_labels_side_weight * agreeing, -1.0, 1.0)
     return StereoCandidates(row_a, row_b, frame, points, cost, side_vote, two_hands, bounds, fill_cost)
 
 

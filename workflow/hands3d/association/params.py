@@ -85,6 +85,9 @@ class AssociationParams(Settings, section="association"):
     side_label_weight: float = 0.5  # MediaPipe label weight, in frames of evidence (a tie-breaker)
     mixed_label_side_weight: float = 0.5  # weight of the side vote of a pair whose views' MediaPipe labels differ
     # (its chirality was right in 88 % of such true pairs on development seeds, 98 % with agreeing labels)
+    agreeing_labels_side_weight: float = 0.5  # added to the side vote of a pair whose two views' MediaPipe labels
+    # agree, towards their side (the sum clipped to [-1, 1]); 0: the labels only break ties. Of the true pairs of
+    # seeds 4000-6029, agreeing labels were right in 98.4 %, chirality in 95.3 % (68 % where |chirality| < 0.15)
     side_min_evidence: float = 3.0  # |side score| above which two tracklets are confidently of one side
     side_mismatch_mm: float = 40.0  # added to a hand-to-track distance whose side contradicts the track's
     persons_together: bool = True  # persons of all hands at once, one-view ones too, two hands per person at a time
