@@ -239,6 +239,30 @@ def scene(n: int = 60, seed: int = 0, paths: dict[str, np.ndarray] | None = None
     return hands
 
 
+def flat_stretch_scene(curl_in_stretch: float, n: int = 90, seed: int = 5) -> dict[str, np.ndarray]:
+    """:func:`scene` where person 0's right hand stretches its fingers back (curl `curl_in_stretch`, frames 30-65):
+    with -0.3 its chirality looks like a left hand's (-0.13; the renders' flat hands triangulate to -0.1 to -0.4 from
+    MediaPipe's landmarks), while :func:`render_detections` goes on labelling it by its side."""
+    hands = scene(n, seed=seed)
+    wrists = hands["0/Right"][:, 0].copy()
+    curl = 0.35 + 0.3 * np.sin(np.arange(n) / 8.0)
+    curl[30:66] = curl_in_stretch
+    hands["0/Right"] = np.array([hand_pose("Right", wrists[f], np.array([1.0, 0.0, 0.0]), curl[f])
+                                 for f in range(n)])
+    return hands
+
+
+def ground_truth_table(hands: dict[str, np.ndarray]) -> pd.DataFrame:
+    """The ground_truth table (frame, person, side, landmark, X, Y, Z) of hands keyed "person/side" -> (F, 21, 3)
+    (NaN frames absent)."""
+    rows = []
+    for key, joints in hands.items():
+        person, side = key.split("/")
+        for f in np.flatnonzero(np.isfinite(joints).all(axis=(1, 2))):
+            rows += [(int(f), int(person), side, lm, *joints[f, lm]) for lm in range(21)]
+    return pd.DataFrame(rows, columns=["frame", "person", "side", "landmark", "X", "Y", "Z"])
+
+
 def write_video(path, n_frames: int = 5, size=(64, 48), fps: float = 25.0) -> None:
     """A small mp4 whose frame i is uniformly grey level 20 i."""
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)

@@ -25,6 +25,7 @@ from fixtures import (  # noqa: F401
     HEIGHT,
     WIDTH,
     ghost_scene,
+    ground_truth_table,
     hand_pose,
     hand_template,
     look_at,
@@ -252,14 +253,7 @@ def test_detection_order_baseline_and_oracle():
     naive = associate_detection_order(landmarks, CAMERAS)
     assert [str(t) for t in naive.dtypes] == ["int32", "object", "int8", "int32", "int8", "object"]
     assert (naive.groupby(["frame", "hand_id"]).size() == 2).all()
-    gt_rows = []
-    for key, joints in hands.items():
-        person, side = key.split("/")
-        for f in range(joints.shape[0]):
-            for lm in range(21):
-                gt_rows.append((f, int(person), side, lm, *joints[f, lm]))
-    gt = pd.DataFrame(gt_rows, columns=["frame", "person", "side", "landmark", "X", "Y", "Z"])
-    oracle = associate_oracle(landmarks, CAMERAS, gt)
+    oracle = associate_oracle(landmarks, CAMERAS, ground_truth_table(hands))
     merged = truth.merge(oracle, on=["frame", "camera", "detection"])
     assert len(merged) == len(truth)
     expected = merged["key"].str[0].astype(int) * 2 + (merged["key"].str.split("/").str[1] == "Right")

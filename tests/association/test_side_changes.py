@@ -14,7 +14,7 @@ from hands3d.association.tracks import Track
 from hands3d.association.views import load_views
 from hands3d.geometry.handedness import chirality
 
-from fixtures import CAMERAS, associated, hand_pose, render_detections, scene, smooth
+from fixtures import CAMERAS, associated, flat_stretch_scene, hand_pose, render_detections, scene, smooth
 
 
 def test_change_point_is_where_the_side_changes():
@@ -98,17 +98,8 @@ def test_a_track_that_takes_another_hand_is_cut_into_two_hands():
     assert persons["0/Right"] == persons["0/Left"] != persons["1/Left"] == persons["1/Right"]  # ... and person
 
 
-def _flat_stretch(curl_in_stretch: float, labels: str = "true", n: int = 90, seed: int = 5):
-    """Person 0's right hand stretches its fingers back (frames 30-65): its triangulated chirality then looks like a
-    left hand's (-0.13 here; the renders' flat hands triangulate to -0.1 to -0.4 from MediaPipe's landmarks), while
-    both views go on labelling it by its side."""
-    hands = scene(n, seed=seed)
-    wrists = hands["0/Right"][:, 0].copy()
-    curl = 0.35 + 0.3 * np.sin(np.arange(n) / 8.0)
-    curl[30:66] = curl_in_stretch
-    hands["0/Right"] = np.array([hand_pose("Right", wrists[f], np.array([1.0, 0.0, 0.0]), curl[f])
-                                 for f in range(n)])
-    return render_detections(hands, seed=seed, labels=labels)
+def _flat_stretch(curl_in_stretch: float, labels: str = "true", seed: int = 5):
+    return render_detections(flat_stretch_scene(curl_in_stretch, seed=seed), seed=seed, labels=labels)
 
 
 def test_a_stretch_whose_chirality_misleads_is_not_cut_off_when_both_views_label_the_hand_alike():
