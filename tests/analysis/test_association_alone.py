@@ -9,7 +9,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from hands3d.analysis.association_alone import changed_sessions, identity_alone, parse_variant, summary
+from hands3d.analysis.association_alone import (
+    changed_sessions,
+    compare_variants,
+    identity_alone,
+    parse_variant,
+    summary,
+)
 from hands3d.association.params import AssociationParams
 
 from fixtures import CAMERAS, flat_stretch_scene, ground_truth_table, render_detections
@@ -62,3 +68,18 @@ def test_summary_counts_sessions_meeting_targets_and_changes_against_the_first_v
     assert s.loc[("now", "one_view_person_accuracy"), "of"] == 0
     assert pd.isna(s.loc[("now", "confused_pair_fraction"), "meet"])  # no target
     assert sorted(changed_sessions(_table())["session"].unique()) == ["s1", "s3"]
+
+
+def test_the_command_refuses_a_workdir_without_the_sessions_and_an_unknown_setting(tmp_path, capsys):
+    from hands3d.analysis.association_alone import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--workdir", str(tmp_path), "--seeds", "7-8"])
+    assert exit_info.value.code == 2
+    assert f"{tmp_path}: no landmarks for seed7, seed8" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--workdir", str(tmp_path), "--seeds", "7", "--variant", "a:x=1", "--variant", "a"])
+    assert "the names must differ" in capsys.readouterr().err
+    # an unknown setting is refused by name before any session is read (there is none here)
+    with pytest.raises(ValueError, match="no_such_setting"):
+        compare_variants(tmp_path, ["seed7"], [("a", {"no_such_setting": 1})], {})
