@@ -9,7 +9,7 @@ overrides is the config itself), it runs the association on the session's landma
 perfect association (:func:`hands3d.evaluation.oracle.associate_oracle`) on the detections:
 track_person_accuracy, track_side_accuracy, one_view_person_accuracy
 (:func:`hands3d.evaluation.identity.track_identity_metrics`), frames_to_recover_max and confused_pair_fraction
-(:func:`hands3d.evaluation.identity.identity_pairing_metrics`), and ids_per_hand: the mean over the true hands of
+(as :func:`hands3d.evaluation.identity.identity_pairing_metrics`), and ids_per_hand: the mean over the true hands of
 the number of hand_ids their detections carry (``ids_max`` the largest). No reconstruction runs, so this is seconds a
 session: it measures what an association change does to identity, not to 3D (for that, the benchmark itself).
 
@@ -30,7 +30,13 @@ import pandas as pd
 
 from hands3d.association.associate import associate
 from hands3d.association.params import AssociationParams
-from hands3d.evaluation.identity import identity_pairing_metrics, track_identity_metrics, view_assignments
+from hands3d.evaluation.identity import (
+    confusions,
+    pair_frames,
+    pairing_summary,
+    track_identity_metrics,
+    view_assignments,
+)
 from hands3d.evaluation.oracle import associate_oracle
 from hands3d.geometry.camera import Camera
 
@@ -72,8 +78,10 @@ def identity_alone(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Came
     if oracle is None:
         oracle = associate_oracle(landmarks, cameras, ground_truth)
     tracks = associate(landmarks, cameras, params)
-    out: dict[str, Any] = {**track_identity_metrics(oracle, tracks), **identity_pairing_metrics(oracle, tracks)}
-    assigned = view_assignments(oracle, tracks)
+    assigned = view_assignments(oracle, tracks)  # once, for the pairing metrics and the IDs per hand
+    pairs = pair_frames(assigned)
+    out: dict[str, Any] = {**track_identity_metrics(oracle, tracks),
+                           **pairing_summary(pairs, confusions(pairs, assigned))}
     ids = assigned[assigned["hand_id"] >= 0].groupby(["person", "side"])["hand_id"].nunique()
     out["ids_per_hand"] = float(ids.mean()) if len(ids) else float("nan")
     out["ids_max"] = float(ids.max()) if len(ids) else float("nan")
