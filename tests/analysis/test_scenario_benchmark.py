@@ -159,3 +159,10 @@ def test_a_session_rendered_otherwise_is_not_kept(tmp_path):
     rendered(seed=5, n_frames=10, generator="hands3d.synthetic v1", scenario=json.dumps(today))
     with pytest.raises(ValueError, match="rendered by hands3d.synthetic v1, not hands3d.synthetic v"):
         render_session(tmp_path, 5, 10)
+    # version 2 drew the same images while every camera stood inside the room (seed 5), not otherwise (seed 4's FC2)
+    rendered(seed=5, n_frames=10, generator="hands3d.synthetic v2", scenario=json.dumps(today))
+    assert render_session(tmp_path, 5, 10) == 0.0
+    seed4 = json.dumps(sample_scenario(4, 10).to_json())
+    rendered(seed=4, n_frames=10, generator="hands3d.synthetic v2", scenario=seed4)
+    with pytest.raises(ValueError, match="rendered by hands3d.synthetic v2, not hands3d.synthetic v3"):
+        render_session(tmp_path, 4, 10)

@@ -252,6 +252,26 @@ def test_hidden_hand_and_its_forearm_are_not_drawn_in_its_camera_and_keep_their_
         assert diff[max(halfway[1] - 3, 0):halfway[1] + 4, max(halfway[0] - 3, 0):halfway[0] + 4].any()
 
 
+def test_a_camera_beyond_a_wall_sees_the_room_through_it():
+    from hands3d.synthetic.scene import ROOM_HALF_MM, _room_hits, inside_room
+
+    # seed 4 draws FC2 1.78 m from the table's centre along -X, beyond the wall at 1.75 m
+    scenario = sample_scenario(4, 2)
+    assert inside_room(scenario.cameras[0].position_mm()) and not inside_room(scenario.cameras[1].position_mm())
+    renderer = SessionRenderer(2, 4, scenario=scenario)
+    for camera in (0, 1):
+        frame = next(renderer.frames(camera)).astype(np.float64)
+        assert frame.std() > 30.0, camera  # table, persons and far walls; the wall's back alone had std 6.6
+    # a ray from outside towards the table's centre hits the table; from inside, the same ray the walls as before
+    outside = np.array([0.0, -ROOM_HALF_MM - 200.0, 500.0])
+    towards = -outside / np.linalg.norm(outside)
+    depth, which, _ = _room_hits(towards[None], outside)
+    assert which[0] == 0 and depth[0] == pytest.approx(np.linalg.norm(outside))
+    inside = np.array([0.0, -ROOM_HALF_MM + 200.0, 500.0])
+    depth, which, _ = _room_hits(np.array([[0.0, -1.0, 0.0], [0.0, 1.0, 0.0]]), inside)
+    assert which.tolist() == [5, 3] and depth.tolist() == pytest.approx([200.0, 2 * ROOM_HALF_MM - 200.0])
+
+
 #: sha256 of the first 3 frames (FC1, FC2) and of the ground truth's X, Y, Z of seed 11, computed on main
 #: (c7f0be1) before scenarios existed
 SEED11_SHA256 = {

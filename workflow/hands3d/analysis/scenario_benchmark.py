@@ -107,10 +107,13 @@ def session_name(seed: int) -> str:
 def render_session(render_dir: str | Path, seed: int, n_frames: int, cameras: Sequence[str] = CAMERAS,
                    fps: float = FPS) -> float:
     """Render the seed's random scenario into `render_dir` unless it is there already (same seed, frames, renderer
-    version and scenario; anything else is refused); returns the seconds it took (0 when kept)."""
+    version and scenario; anything else is refused); returns the seconds it took (0 when kept). A render of an
+    earlier version that draws the same images (``SAME_INSIDE_THE_ROOM``: when every camera stands inside the room)
+    is kept too."""
     from hands3d.io.tables import read_metadata
     from hands3d.synthetic.scenario import sample_scenario
-    from hands3d.synthetic.session import GENERATOR_VERSION, synthesize_session
+    from hands3d.synthetic.scene import inside_room
+    from hands3d.synthetic.session import GENERATOR_VERSION, SAME_INSIDE_THE_ROOM, synthesize_session
 
     render_dir = Path(render_dir)
     truth = render_dir / "ground_truth.parquet"
@@ -121,7 +124,9 @@ def render_session(render_dir: str | Path, seed: int, n_frames: int, cameras: Se
             raise ValueError(f"{truth}: rendered with seed {meta.get('seed')} and {meta.get('n_frames')} frames, "
                              f"not seed {seed} and {n_frames} frames; delete {render_dir} or use another --workdir")
         generator = f"hands3d.synthetic v{GENERATOR_VERSION}"
-        if meta.get("generator") != generator:
+        same = {f"hands3d.synthetic v{v}" for v in SAME_INSIDE_THE_ROOM}
+        inside = all(inside_room(place.position_mm()) for place in scenario.cameras[:len(cameras)])
+        if meta.get("generator") != generator and not (meta.get("generator") in same and inside):
             raise ValueError(f"{truth}: rendered by {meta.get('generator') or 'an unversioned generator'}, not "
                              f"{generator} (it draws other images); delete {render_dir} or use another --workdir")
         if "scenario" not in meta:

@@ -580,12 +580,23 @@ ROOM_HALF_MM = 1750.0
 FLOOR_Z_MM = -740.0
 
 
+def inside_room(position_mm: np.ndarray) -> bool:
+    """Whether a scene point (3,) (mm) lies between the room's walls."""
+    return bool(np.all(np.abs(np.asarray(position_mm, dtype=np.float64)[:2]) < ROOM_HALF_MM))
+
+
 def _room_hits(d: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nearest room surface along scene-frame rays ``d`` (..., 3) from ``origin``.
 
     Returns ray distance (...,) mm, surface index (...,) (0 table, 1 floor, 2/4 walls at +-X,
     3/5 walls at +-Y) and the scene point (..., 3).
+
+    A wall is seen from inside the room only: a camera placed beyond a wall (a rig's distance of up to 2 m
+    puts some outside the 3.5 m room) looks through it, as through an opening, instead of at its back, which
+    would hide the whole scene.
     """
+    inside = np.array([origin[0] < ROOM_HALF_MM, origin[1] < ROOM_HALF_MM,
+                       origin[0] > -ROOM_HALF_MM, origin[1] > -ROOM_HALF_MM])
     with np.errstate(divide="ignore", invalid="ignore"):
         t_tab = -origin[2] / d[..., 2]
         p = origin + t_tab[..., None] * d
@@ -598,6 +609,7 @@ def _room_hits(d: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarra
             (-ROOM_HALF_MM - origin[0]) / d[..., 0],
             (-ROOM_HALF_MM - origin[1]) / d[..., 1],
         ])
+    cands[2:][~inside] = np.inf
     cands = np.where(np.isfinite(cands) & (cands > 0), cands, np.inf)
     which = np.argmin(cands, axis=0)
     depth = np.take_along_axis(cands, which[None], axis=0)[0]

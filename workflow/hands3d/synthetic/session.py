@@ -38,7 +38,9 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 #: bumped whenever the rendered output of a given seed changes
-GENERATOR_VERSION = "2"  # 2: a hidden hand's forearm is hidden with it
+GENERATOR_VERSION = "3"  # 2: a hidden hand's forearm is hidden with it; 3: walls are seen from inside the room only
+#: earlier versions whose images are the same as today's for sessions whose cameras all stand inside the room
+SAME_INSIDE_THE_ROOM = ("2",)
 NOISE_SIGMA = 2.2
 #: light direction in the scene frame (towards the light): above, slightly behind the cameras
 LIGHT_SCENE = np.array([-0.25, -0.45, 1.0])
