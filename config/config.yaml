@@ -199,6 +199,13 @@ association:
                                  # frames are taken off it and go to the one-view hands (a track followed by one
                                  # camera alone may pass onto another hand); same_hands joins them back when their
                                  # person and side are the hand's; 0: never
+  label_release_min_frames: 3    # a run of at least this many consecutive one-view frames of one camera on a
+                                 # stereo hand with a confident side is taken off it (to the one-view hands) when
+  label_release_share: 0.7       # this share of its score-weighted MediaPipe labels say the other side and
+  label_release_min_palms: 1.0   # its detections lie this many projected palm lengths (median) from the hand's
+                                 # interpolated 3D: the track went on in one camera onto another hand (tuned on
+                                 # 264 sessions of seeds 1-24, 1000-8029; README "Scenario benchmark"); 0 frames:
+                                 # never, 0 palms: wherever they lie
   one_view_min_frames: 25    # detections such a hand needs
   one_view_label_agreement: 0.9    # a one-view hand whose MediaPipe labels agree this much (score-weighted) counts
                                    # as confidently of that side when all hands' persons are decided together

@@ -9,9 +9,16 @@ from dataclasses import replace
 import numpy as np
 
 from hands3d.association.associate import AssociationParams
-from hands3d.association.tracks import Track, release_unverified, resolve_overlaps, stitch_tracks
+from hands3d.association.tracks import (
+    Track,
+    release_contradicting_labels,
+    release_unverified,
+    resolve_overlaps,
+    stitch_tracks,
+)
+from hands3d.association.views import ViewDetections
 
-from fixtures import associated, hand_pose, render_detections, scene, smooth
+from fixtures import CAMERAS, associated, hand_pose, project_cv2, render_detections, scene, smooth
 
 
 def _track(index: int, stereo: list[int], mono: list[int]) -> Track:
@@ -57,9 +64,13 @@ def test_a_one_view_hand_that_a_lost_track_took_gets_its_own_track_person_and_si
         right_id = m.loc[m["key"] == "0/Right", "hand_id"].mode().iloc[0]
         return m, right_id
 
-    m, right_id = by_hand(replace(AssociationParams(), one_view_release_frames=0))
+    m, right_id = by_hand(replace(AssociationParams(), one_view_release_frames=0, label_release_min_frames=0))
     left = m[m["key"] == "1/Left"]
     assert (left["hand_id"] == right_id).all()  # the failure: the right hand's track holds the left hand's views
+    for alone in (dict(label_release_min_frames=0), dict(one_view_release_frames=0)):  # each release alone mends it
+        m, right_id = by_hand(replace(AssociationParams(), **alone))
+        left = m[m["key"] == "1/Left"]
+        assert (left["hand_id"] != right_id).mean() >= 0.7, alone
     m, right_id = by_hand(AssociationParams())
     left = m[m["key"] == "1/Left"]
     own = left[left["hand_id"] != right_id]
@@ -92,3 +103,62 @@ def test_a_one_view_tail_reaching_into_the_next_tracklet_does_not_stop_the_stitc
     assert {f for f, c, _ in first.observations if c == 0} == set(range(0, 28))  # the tail's detections there ...
     assert not used[0][28:32].any() and used[0][128:132].all()  # ... go, the stereo tracklet's stay
     assert (first.first_frame, first.last_frame) == (0, 27)
+
+
+# ------------------------------------------------------------------ runs whose labels say the other side
+
+
+def _view(camera, pixels: np.ndarray, label: np.ndarray, score: np.ndarray) -> ViewDetections:
+    """One camera's detections, one per frame 0..N-1 (row = frame)."""
+    n = len(pixels)
+    return ViewDetections(camera, np.arange(n), np.zeros(n, int), pixels, pixels * 0.0, score, label)
+
+
+def _right_hand_track(stereo: list[int], mono: list[int], wrist: np.ndarray) -> Track:
+    """A right hand at rest at `wrist`, triangulated in frames `stereo`, held by view 1 alone in frames `mono`
+    (rows = frames)."""
+    joints = hand_pose("Right", wrist, np.array([1.0, 0.0, 0.0]), 0.4)
+    observations = [(f, c, f) for f in stereo for c in (0, 1)] + [(f, 1, f) for f in mono]
+    return Track(index=0, joints=joints, velocity=np.zeros(3), first_frame=0, last_frame=max(stereo + mono),
+                 observations=observations, stereo_frames=stereo, stereo_joints=[joints] * len(stereo),
+                 stereo_votes=[1.0] * len(stereo))
+
+
+def test_a_one_view_run_labelled_the_other_side_and_away_from_the_hand_is_released():
+    wrist = np.array([-280.0, 50.0, 1300.0])
+    n = 40
+    here = project_cv2(hand_pose("Right", wrist, np.array([1.0, 0.0, 0.0]), 0.4), CAMERAS[1])
+    there = project_cv2(hand_pose("Left", wrist + [0.0, 0.0, -250.0], np.array([1.0, 0.0, 0.0]), 0.4), CAMERAS[1])
+    palm = np.linalg.norm(here[9] - here[0])
+    assert np.median(np.linalg.norm(there - here, axis=1)) > 1.5 * palm  # the other hand lies over a palm away
+    pixels = np.repeat(here[None], n, axis=0)
+    pixels[20:30] = there  # frames 20-29: view 1 holds another hand ...
+    label = np.ones(n, np.int8)
+    label[20:30] = -1  # ... labelled left
+    label[26] = 1  # one frame's label alone does not decide (score-weighted share 0.9)
+    score = np.full(n, 0.8)
+    views = [_view(CAMERAS[0], pixels.copy(), np.ones(n, np.int8), score), _view(CAMERAS[1], pixels, label, score)]
+
+    def released(**kw):
+        # stereo in frames 0-19 and 30-34, view 1 alone in 20-29 (the other hand's run) and 35-39 (the hand's own)
+        track = _right_hand_track(list(range(20)) + list(range(30, 35)), list(range(20, 30)) + list(range(35, 40)),
+                                  wrist)
+        used = [np.ones(n, bool), np.ones(n, bool)]
+        side = kw.pop("side", 1.0)
+        count = release_contradicting_labels([[track]], views, used, [side],
+                                             **(dict(min_frames=3, min_share=0.7, min_palms=1.0) | kw))
+        kept = {f for f, c, _ in track.observations if c == 1}
+        assert used[1][sorted(kept)].all() and not used[1][sorted(set(range(n)) - kept)].any()
+        assert used[0].all() and (track.first_frame, track.last_frame) == (0, 39)
+        return count, kept
+
+    count, kept = released()
+    assert count == 10 and kept == set(range(n)) - set(range(20, 30))  # the other hand's run goes, nothing else
+    assert released(min_share=0.95)[0] == 0  # 9 of 10 frames say left: below that share
+    assert released(min_frames=11)[0] == 0  # a shorter run than asked
+    assert released(min_frames=0)[0] == 0  # off
+    assert released(side=0.0)[0] == 0  # a hand whose side is not confident is left alone
+    # the hand's own detections labelled the other side (a mirror-image fit) lie on its 3D: they stay ...
+    views[1].pixels[20:30] = here
+    assert released()[0] == 0
+    assert released(min_palms=0.0)[0] == 10  # ... unless the geometry is not asked

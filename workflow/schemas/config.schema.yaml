@@ -172,6 +172,9 @@ properties:
       same_hand_max_overlap: {type: [number, "null"], minimum: 0, maximum: 1, default: 0.1}
       one_view_tracks: {type: boolean, default: true}
       one_view_release_frames: {type: integer, minimum: 0, default: 15}
+      label_release_min_frames: {type: integer, minimum: 0, default: 3}
+      label_release_share: {type: number, minimum: 0, maximum: 1, default: 0.7}
+      label_release_min_palms: {type: number, minimum: 0, default: 1.0}
       one_view_min_frames: {type: integer, minimum: 1, default: 25}
       one_view_label_agreement: {type: [number, "null"], minimum: 0.5, maximum: 1, default: 0.9}
       one_view_person_sizes: {type: boolean, default: true}

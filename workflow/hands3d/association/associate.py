@@ -59,6 +59,12 @@ Method, per frame ``t``:
    (:func:`hands3d.association.tracks.release_unverified`) are taken off it and left to step 8: only the image
    motion tied them to the hand, and a track followed by one camera alone may pass onto another hand; step 8
    joins them back when their person and side are the hand's.
+   Once the sides are known (step 5), a run of at least ``label_release_min_frames`` consecutive frames in which a
+   hand with a confident side holds one camera's detection alone is taken off it in the same way
+   (:func:`hands3d.association.tracks.release_contradicting_labels`) when ``label_release_share`` of the run's
+   score-weighted MediaPipe labels say the other side and its detections lie ``label_release_min_palms`` projected
+   palm lengths or more from the hand's 3D interpolated between its triangulated frames: two weak pieces of
+   evidence together that the track went on in that camera onto another hand.
 5. Side per track (:mod:`hands3d.geometry.handedness`): each triangulated frame votes with its 3D chirality
    (``side_evidence_scale`` gives a full vote), with weight ``mixed_label_side_weight`` when the two views'
    MediaPipe labels disagree (one of them may be a mirror-image fit), and ``agreeing_labels_side_weight`` more
@@ -121,6 +127,7 @@ from hands3d.association.tracks import (
     hand_frames,
     merge_overlapping,
     nearest_index,
+    release_contradicting_labels,
     release_unverified,
     resolve_overlaps,
     same_stereo_hands,
@@ -274,6 +281,13 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
     persons = persons_of_hands(groups, cameras, params)
     scores = [side_score(g, views, params) for g in groups]
     sides = ["Right" if s >= 0 else "Left" for s in scores]
+    confident = [float(np.sign(s)) if abs(s) >= params.side_min_evidence else 0.0 for s in scores]
+    contradicting = release_contradicting_labels(groups, views, tracker.used, confident,
+                                                 params.label_release_min_frames, params.label_release_share,
+                                                 params.label_release_min_palms)
+    if contradicting:
+        log.info("association: %d one-view detections in runs whose labels say the other side released",
+                 contradicting)
 
     records: list[tuple[int, int, int, int]] = []
     for g, group in enumerate(groups):

@@ -73,6 +73,11 @@ class AssociationParams(Settings, section="association"):
     one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own
     one_view_release_frames: int = 15  # a stereo hand's one-view detections further than this many frames from its
     # triangulated frames are released to the one-view hands (0: never)
+    label_release_min_frames: int = 3  # a run of at least this many consecutive one-view frames of one camera on a
+    # stereo hand with a confident side is taken off it (0: never) when ...
+    label_release_share: float = 0.7  # ... this share of its score-weighted MediaPipe labels say the other side ...
+    label_release_min_palms: float = 1.0  # ... and its detections lie at least this many projected palm lengths
+    # (median) from the hand's 3D interpolated between its triangulated frames (0: wherever they lie)
     one_view_min_frames: int = 25  # detections such a one-view hand needs
     one_view_label_agreement: float | None = 0.9  # a one-view hand whose MediaPipe labels agree this much counts
     # as confidently of that side when the persons of all hands are decided together (None: never)
@@ -104,7 +109,8 @@ class AssociationParams(Settings, section="association"):
             raise ValueError(f"association: settings must not be negative: {bad}")
         if not 1 <= self.min_landmarks <= N_LANDMARKS:
             raise ValueError(f"association: min_landmarks must be in 1..{N_LANDMARKS}, got {self.min_landmarks}")
-        for name in ("position_smoothing", "velocity_smoothing", "velocity_decay", "merge_min_agreement"):
+        for name in ("position_smoothing", "velocity_smoothing", "velocity_decay", "merge_min_agreement",
+                     "label_release_share"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"association: {name} must be in [0, 1], got {getattr(self, name)}")
         if self.cross_view_gate_px <= 0 or self.min_palm_mm >= self.max_palm_mm or self.side_evidence_scale <= 0:

@@ -15,13 +15,14 @@ from typing import Sequence
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from hands3d.association.views import ViewDetections
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import project
 
 log = logging.getLogger(__name__)
 
 __all__ = ["Track", "assign", "stitch_tracks", "merge_overlapping", "nanmedian_last", "hand_frames", "nearest_index",
-           "triangulated_frames"]
+           "triangulated_frames", "release_unverified", "release_contradicting_labels", "palms_from_hand"]
 
 _BIG = 1e9
 
@@ -396,6 +397,93 @@ def release_unverified(groups: Sequence[Sequence[Track]], used: Sequence[np.ndar
             if kept.size:
                 tr.first_frame, tr.last_frame = int(kept.min()), int(kept.max())
             released += int(far.sum())
+    return released
+
+
+def palms_from_hand(group: Sequence[Track], view: ViewDetections, frames: np.ndarray, rows: np.ndarray
+                    ) -> np.ndarray:
+    """(R,) how far detections `rows` of `view` (at `frames`, (R,)) lie from the hand's 3D in that view: the median
+    landmark distance to the projection of its triangulated joints (interpolated between the triangulated frames
+    around, the nearest one's held beyond them), in projected palm lengths (wrist to middle MCP); NaN without
+    triangulated frames."""
+    stereo = np.concatenate([np.asarray(tr.stereo_frames, dtype=np.int64) for tr in group])
+    if stereo.size == 0 or frames.size == 0:
+        return np.full(frames.size, np.nan)
+    joints = np.concatenate([np.asarray(tr.stereo_joints).reshape(-1, 21, 3) for tr in group])
+    order = np.argsort(stereo, kind="stable")
+    stereo, joints = stereo[order], joints[order]
+    after = np.clip(np.searchsorted(stereo, frames, side="left"), 0, stereo.size - 1)
+    before = np.clip(np.searchsorted(stereo, frames, side="right") - 1, 0, stereo.size - 1)
+    span = (stereo[after] - stereo[before]).astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.clip(np.where(span > 0, (frames - stereo[before]) / span, 0.0), 0.0, 1.0)
+    hand = joints[before] + w[:, None, None] * (joints[after] - joints[before])  # (R, 21, 3)
+    projected = project(hand.reshape(-1, 3), view.camera).reshape(-1, 21, 2)
+    offset = np.linalg.norm(view.pixels[rows] - projected, axis=-1)
+    distance = nanmedian_last(np.where(np.isfinite(offset), offset, np.nan))
+    palm = np.linalg.norm(projected[:, 9] - projected[:, 0], axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return distance / palm
+
+
+def release_contradicting_labels(groups: Sequence[Sequence[Track]], views: Sequence[ViewDetections],
+                                 used: Sequence[np.ndarray], sides: Sequence[float], min_frames: int,
+                                 min_share: float, min_palms: float = 0.0) -> int:
+    """Take off each hand (group of tracks) with a confident side the runs of its one-view detections whose
+    MediaPipe labels contradict that side: at least `min_frames` consecutive frames of one camera in which the hand
+    holds that camera's detection alone, `min_share` or more of their score-weighted labels saying the other side.
+
+    A stereo hand followed by one camera while the other loses it may pass onto the person's other hand or the
+    partner's there. One label is weak evidence: of the one-view detections stereo hands held on seeds 4000-6029,
+    9 % of their own hand's said the other side, and 60 % of another hand's. A run of them is stronger, and
+    `min_palms` > 0 asks the geometry too: the run's detections lie at least that many projected palm lengths
+    (median) from the hand's 3D there (:func:`palms_from_hand`), so that the hand's own detections with a
+    mirror-image fit, which MediaPipe keeps for frames, stay. sides: (H,) +1 right, -1 left, 0 not confident (left
+    alone). Released detections are marked free in `used` (per view, (N,) bool) for the one-view hands. Returns how
+    many were released; min_frames 0 is off.
+    """
+    if min_frames <= 0:
+        return 0
+    released = 0
+    for group, side in zip(groups, sides):
+        if side == 0:
+            continue
+        held = [(f, c, row) for tr in group for f, c, row in tr.observations]
+        views_of = {}
+        for f, c, _ in held:
+            views_of.setdefault(f, set()).add(c)
+        drop: set[tuple[int, int, int]] = set()
+        for c in {c for _, c, _ in held}:
+            alone = sorted((f, row) for f, cc, row in held if cc == c and len(views_of[f]) == 1)
+            if len(alone) < min_frames:
+                continue
+            frames = np.array([f for f, _ in alone])
+            rows = np.array([row for _, row in alone])
+            starts = np.flatnonzero(np.r_[True, np.diff(frames) != 1])
+            for a, b in zip(starts, np.r_[starts[1:], frames.size]):
+                if b - a < min_frames:
+                    continue
+                run = rows[a:b]
+                label, score = views[c].label[run], views[c].score[run]
+                weight = float(np.sum(score * (label != 0)))
+                if not (weight > 0 and float(np.sum(score * (label == -side))) / weight >= min_share):
+                    continue
+                if min_palms > 0 and not np.nanmedian(palms_from_hand(group, views[c], frames[a:b], run)) >= min_palms:
+                    continue
+                drop |= {(int(f), c, int(r)) for f, r in zip(frames[a:b], run)}
+        if not drop:
+            continue
+        for tr in group:
+            kept = [o for o in tr.observations if o not in drop]
+            if len(kept) == len(tr.observations):
+                continue
+            for f, c, row in tr.observations:
+                if (f, c, row) in drop:
+                    used[c][row] = False
+            tr.observations = kept
+            if kept:
+                tr.first_frame, tr.last_frame = min(f for f, _, _ in kept), max(f for f, _, _ in kept)
+        released += len(drop)
     return released
 
 
