@@ -268,7 +268,8 @@ bones:
 # the prediction is poor too: such hand-frames are dropped, or, with from_size, solved from the hand's size.
 mono:
   enabled: true
-  max_frames_from_stereo: 8      # frames from the track's nearest stereo frame
+  max_frames_from_stereo: 5      # frames from the track's nearest stereo frame (on the scenario benchmark, 8-12 %
+                                 # of the one-view hand-frames 6-8 frames away were over 100 mm off: ghosts)
   prior_sigma_mm: 3.0            # uncertainty of the predicted hand position next to a stereo frame ...
   prior_sigma_growth_mm: 8.0     # ... growing by this much per frame away from it
   max_prior_sigmas: 1.5          # drop a fit whose hand ends this many prior sigmas from its prediction

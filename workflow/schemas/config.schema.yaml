@@ -227,7 +227,7 @@ properties:
     default: {}
     properties:
       enabled: {type: boolean, default: true}
-      max_frames_from_stereo: {type: integer, minimum: 1, default: 8}
+      max_frames_from_stereo: {type: integer, minimum: 1, default: 5}
       prior_sigma_mm: {type: number, exclusiveMinimum: 0, default: 3.0}
       prior_sigma_growth_mm: {type: number, minimum: 0, default: 8.0}
       max_prior_sigmas: {type: [number, "null"], exclusiveMinimum: 0, default: 1.5}

@@ -76,7 +76,7 @@ class MonoParams(Settings, section="mono"):
     """Config section `mono`: hands tracked in one view, solved with the track's stereo knowledge."""
 
     enabled: bool = True
-    max_frames_from_stereo: int = 8  # a one-view hand-frame further from its track's stereo frames is dropped
+    max_frames_from_stereo: int = 5  # a one-view hand-frame further from its track's stereo frames is dropped
     prior_sigma_mm: float = 3.0  # uncertainty of the hand's position predicted from a stereo frame next to it ...
     prior_sigma_growth_mm: float = 8.0  # ... growing by this much per frame of distance
     max_prior_sigmas: float | None = 1.5  # drop a fit whose hand moved further from its prediction (in prior
