@@ -468,8 +468,10 @@ def release_contradicting_labels(groups: Sequence[Sequence[Track]], views: Seque
                 weight = float(np.sum(score * (label != 0)))
                 if not (weight > 0 and float(np.sum(score * (label == -side))) / weight >= min_share):
                     continue
-                if min_palms > 0 and not np.nanmedian(palms_from_hand(group, views[c], frames[a:b], run)) >= min_palms:
-                    continue
+                if min_palms > 0:
+                    away = nanmedian_last(palms_from_hand(group, views[c], frames[a:b], run)[None])[0]
+                    if not away >= min_palms:  # NaN (no triangulated frame to compare with) keeps the run
+                        continue
                 drop |= {(int(f), c, int(r)) for f, r in zip(frames[a:b], run)}
         if not drop:
             continue
