@@ -138,6 +138,7 @@ def test_a_session_rendered_otherwise_is_not_kept(tmp_path):
     from hands3d.analysis.scenario_benchmark import render_session
     from hands3d.io.tables import empty_table, write_table
     from hands3d.synthetic.scenario import sample_scenario
+    from hands3d.synthetic.scene import inside_room
     from hands3d.synthetic.session import GENERATOR_VERSION
 
     generator = f"hands3d.synthetic v{GENERATOR_VERSION}"
@@ -159,9 +160,14 @@ def test_a_session_rendered_otherwise_is_not_kept(tmp_path):
     rendered(seed=5, n_frames=10, generator="hands3d.synthetic v1", scenario=json.dumps(today))
     with pytest.raises(ValueError, match="rendered by hands3d.synthetic v1, not hands3d.synthetic v"):
         render_session(tmp_path, 5, 10)
-    # version 2 drew the same images while every camera stood inside the room (seed 5), not otherwise (seed 4's FC2)
+    # version 2 drew the same images while every rendered camera stood inside the room (seed 5; seed 3, whose FC3,
+    # not rendered, stands outside), not otherwise (seed 4's FC2)
     rendered(seed=5, n_frames=10, generator="hands3d.synthetic v2", scenario=json.dumps(today))
     assert render_session(tmp_path, 5, 10) == 0.0
+    seed3 = sample_scenario(3, 10)
+    assert [inside_room(place.position_mm()) for place in seed3.cameras] == [True, True, False]
+    rendered(seed=3, n_frames=10, generator="hands3d.synthetic v2", scenario=json.dumps(seed3.to_json()))
+    assert render_session(tmp_path, 3, 10) == 0.0
     seed4 = json.dumps(sample_scenario(4, 10).to_json())
     rendered(seed=4, n_frames=10, generator="hands3d.synthetic v2", scenario=seed4)
     with pytest.raises(ValueError, match="rendered by hands3d.synthetic v2, not hands3d.synthetic v3"):

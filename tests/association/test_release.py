@@ -109,19 +109,21 @@ def test_a_one_view_tail_reaching_into_the_next_tracklet_does_not_stop_the_stitc
 
 
 def _view(camera, pixels: np.ndarray, label: np.ndarray, score: np.ndarray) -> ViewDetections:
-    """One camera's detections, one per frame 0..N-1 (row = frame)."""
+    """One camera's detections, two per frame 0..N-1: row 2f a distractor (detection 0, its pixels 300 px off),
+    row 2f + 1 the one given (detection 1). pixels: (N, 21, 2); label, score: (2N,) per row."""
     n = len(pixels)
-    return ViewDetections(camera, np.arange(n), np.zeros(n, int), pixels, pixels * 0.0, score, label)
+    both = np.stack([pixels + 300.0, pixels], axis=1).reshape(2 * n, 21, 2)
+    return ViewDetections(camera, np.repeat(np.arange(n), 2), np.tile([0, 1], n), both, both * 0.0, score, label)
 
 
-def _right_hand_track(stereo: list[int], mono: list[int], wrist: np.ndarray) -> Track:
+def _right_hand_track(stereo: list[int], mono: list[int], wrist: np.ndarray, index: int = 0) -> Track:
     """A right hand at rest at `wrist`, triangulated in frames `stereo`, held by view 1 alone in frames `mono`
-    (rows = frames)."""
+    (detection 1 of each frame: row 2f + 1)."""
     joints = hand_pose("Right", wrist, np.array([1.0, 0.0, 0.0]), 0.4)
-    observations = [(f, c, f) for f in stereo for c in (0, 1)] + [(f, 1, f) for f in mono]
-    return Track(index=0, joints=joints, velocity=np.zeros(3), first_frame=0, last_frame=max(stereo + mono),
-                 observations=observations, stereo_frames=stereo, stereo_joints=[joints] * len(stereo),
-                 stereo_votes=[1.0] * len(stereo))
+    observations = [(f, c, 2 * f + 1) for f in stereo for c in (0, 1)] + [(f, 1, 2 * f + 1) for f in mono]
+    return Track(index=index, joints=joints, velocity=np.zeros(3), first_frame=min(stereo + mono),
+                 last_frame=max(stereo + mono), observations=observations, stereo_frames=stereo,
+                 stereo_joints=[joints] * len(stereo), stereo_votes=[1.0] * len(stereo))
 
 
 def test_a_one_view_run_labelled_the_other_side_and_away_from_the_hand_is_released():
@@ -132,33 +134,52 @@ def test_a_one_view_run_labelled_the_other_side_and_away_from_the_hand_is_releas
     palm = np.linalg.norm(here[9] - here[0])
     assert np.median(np.linalg.norm(there - here, axis=1)) > 1.5 * palm  # the other hand lies over a palm away
     pixels = np.repeat(here[None], n, axis=0)
-    pixels[20:30] = there  # frames 20-29: view 1 holds another hand ...
-    label = np.ones(n, np.int8)
-    label[20:30] = -1  # ... labelled left
-    label[26] = 1  # one frame's label alone does not decide (score-weighted share 0.9)
-    score = np.full(n, 0.8)
-    views = [_view(CAMERAS[0], pixels.copy(), np.ones(n, np.int8), score), _view(CAMERAS[1], pixels, label, score)]
+    pixels[20:30] = there  # frames 20-29: view 1's detection 1 is another hand ...
+    label = np.ones(2 * n, np.int8)
+    label[2 * np.arange(20, 30) + 1] = -1  # ... labelled left (the distractors, detection 0, say right)
+    label[2 * 26 + 1] = 1  # one frame's label alone does not decide (score-weighted share 0.9)
+    score = np.full(2 * n, 0.8)
+    views = [_view(CAMERAS[0], pixels.copy(), np.ones(2 * n, np.int8), score), _view(CAMERAS[1], pixels, label, score)]
+    run = set(2 * np.arange(20, 30) + 1)
 
-    def released(**kw):
-        # stereo in frames 0-19 and 30-34, view 1 alone in 20-29 (the other hand's run) and 35-39 (the hand's own)
-        track = _right_hand_track(list(range(20)) + list(range(30, 35)), list(range(20, 30)) + list(range(35, 40)),
-                                  wrist)
-        used = [np.ones(n, bool), np.ones(n, bool)]
+    def released(stereo=tuple(range(20)) + tuple(range(30, 35)), mono=tuple(range(20, 30)) + tuple(range(35, 40)),
+                 extra=None, **kw):
+        # by default stereo in frames 0-19 and 30-34, view 1 alone in 20-29 (the other hand's run) and 35-39 (the
+        # hand's own)
+        group = [_right_hand_track(list(stereo), list(mono), wrist)] + ([extra] if extra else [])
+        used = [np.zeros(2 * n, bool), np.zeros(2 * n, bool)]
+        for tr in group:
+            for _, c, row in tr.observations:
+                used[c][row] = True
+        before = [u.copy() for u in used]
         side = kw.pop("side", 1.0)
-        count = release_contradicting_labels([[track]], views, used, [side],
+        count = release_contradicting_labels([group], views, used, [side],
                                              **(dict(min_frames=3, min_share=0.7, min_palms=1.0) | kw))
-        kept = {f for f, c, _ in track.observations if c == 1}
-        assert used[1][sorted(kept)].all() and not used[1][sorted(set(range(n)) - kept)].any()
-        assert used[0].all() and (track.first_frame, track.last_frame) == (0, 39)
-        return count, kept
+        kept = {row for tr in group for _, c, row in tr.observations if c == 1}
+        gone = set(np.flatnonzero(before[1])) - kept
+        assert not used[1][sorted(gone)].any() and used[1][sorted(kept)].all() and (used[0] == before[0]).all()
+        assert count == len(gone)
+        return gone, group
 
-    count, kept = released()
-    assert count == 10 and kept == set(range(n)) - set(range(20, 30))  # the other hand's run goes, nothing else
-    assert released(min_share=0.95)[0] == 0  # 9 of 10 frames say left: below that share
-    assert released(min_frames=11)[0] == 0  # a shorter run than asked
-    assert released(min_frames=0)[0] == 0  # off
-    assert released(side=0.0)[0] == 0  # a hand whose side is not confident is left alone
+    gone, (track,) = released()
+    assert gone == run and (track.first_frame, track.last_frame) == (0, 39)  # the other hand's run goes, alone
+    assert released(min_frames=10)[0] == run  # a run of exactly 10 frames ...
+    assert released(min_frames=11)[0] == set()  # ... is shorter than 11
+    assert released(min_share=0.95)[0] == set()  # 9 of 10 frames say left: below that share
+    assert released(min_frames=0)[0] == set()  # off
+    assert released(side=0.0)[0] == set()  # a hand whose side is not confident is left alone
+    # a run at the end of the hand: its last frame moves back
+    gone, (track,) = released(stereo=range(20), mono=range(20, 30))
+    assert gone == run and (track.first_frame, track.last_frame) == (0, 19)
+    # a second tracklet of the hand holding the distractor in two of the run's frames (labelled left too) does not
+    # cut the run in three: 10 frames, and its detections go with it
+    label[[2 * 22, 2 * 25]] = -1
+    other = Track(index=1, joints=np.zeros((21, 3)), velocity=np.zeros(3), first_frame=22, last_frame=25,
+                  observations=[(22, 1, 2 * 22), (25, 1, 2 * 25)])
+    gone, _ = released(extra=other, min_frames=10)
+    assert gone == run | {2 * 22, 2 * 25} and other.observations == []
+    label[[2 * 22, 2 * 25]] = 1
     # the hand's own detections labelled the other side (a mirror-image fit) lie on its 3D: they stay ...
-    views[1].pixels[20:30] = here
-    assert released()[0] == 0
-    assert released(min_palms=0.0)[0] == 10  # ... unless the geometry is not asked
+    views[1].pixels[2 * np.arange(20, 30) + 1] = here
+    assert released()[0] == set()
+    assert released(min_palms=0.0)[0] == run  # ... unless the geometry is not asked

@@ -262,11 +262,16 @@ def test_a_camera_beyond_a_wall_sees_the_room_through_it():
     for camera in (0, 1):
         frame = next(renderer.frames(camera)).astype(np.float64)
         assert frame.std() > 30.0, camera  # table, persons and far walls; the wall's back alone had std 6.6
-    # a ray from outside towards the table's centre hits the table; from inside, the same ray the walls as before
+    # from beyond the -Y wall: a ray towards the table's centre hits the table, one along +Y the far wall, one
+    # towards -X the -X wall: only the wall the camera stands behind is left out
     outside = np.array([0.0, -ROOM_HALF_MM - 200.0, 500.0])
     towards = -outside / np.linalg.norm(outside)
-    depth, which, _ = _room_hits(towards[None], outside)
-    assert which[0] == 0 and depth[0] == pytest.approx(np.linalg.norm(outside))
+    sideways = np.array([-1.0, 0.5, 0.0]) / np.linalg.norm([-1.0, 0.5, 0.0])
+    depth, which, _ = _room_hits(np.stack([towards, [0.0, 1.0, 0.0], sideways]), outside)
+    assert which.tolist() == [0, 3, 4]
+    assert depth.tolist() == pytest.approx([np.linalg.norm(outside), 2 * ROOM_HALF_MM + 200.0,
+                                            ROOM_HALF_MM / abs(sideways[0])])
+    # from inside, rays hit the walls as before the change
     inside = np.array([0.0, -ROOM_HALF_MM + 200.0, 500.0])
     depth, which, _ = _room_hits(np.array([[0.0, -1.0, 0.0], [0.0, 1.0, 0.0]]), inside)
     assert which.tolist() == [5, 3] and depth.tolist() == pytest.approx([200.0, 2 * ROOM_HALF_MM - 200.0])

@@ -454,14 +454,15 @@ def release_contradicting_labels(groups: Sequence[Sequence[Track]], views: Seque
             views_of.setdefault(f, set()).add(c)
         drop: set[tuple[int, int, int]] = set()
         for c in {c for _, c, _ in held}:
-            alone = sorted((f, row) for f, cc, row in held if cc == c and len(views_of[f]) == 1)
+            alone = sorted({(f, row) for f, cc, row in held if cc == c and len(views_of[f]) == 1})
             if len(alone) < min_frames:
                 continue
             frames = np.array([f for f, _ in alone])
             rows = np.array([row for _, row in alone])
-            starts = np.flatnonzero(np.r_[True, np.diff(frames) != 1])
+            # a run: consecutive frames (two tracklets of the hand may hold two detections of one frame)
+            starts = np.flatnonzero(np.r_[True, np.diff(frames) > 1])
             for a, b in zip(starts, np.r_[starts[1:], frames.size]):
-                if b - a < min_frames:
+                if np.unique(frames[a:b]).size < min_frames:
                     continue
                 run = rows[a:b]
                 label, score = views[c].label[run], views[c].score[run]
