@@ -18,6 +18,7 @@ from scipy.optimize import linear_sum_assignment
 from hands3d.association.views import ViewDetections
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import project
+from hands3d.reconstruction.mono import predict_landmarks
 
 log = logging.getLogger(__name__)
 
@@ -369,6 +370,20 @@ def _absorb(a: Track, b: Track) -> None:
     a.last_frame = max(a.last_frame, b.last_frame)
 
 
+def _take_off(tr: Track, drop: Sequence[bool], used: Sequence[np.ndarray]) -> int:
+    """Take the observations of `tr` marked in `drop` (one bool per observation) off it: marked free in `used` (per
+    view, (N,) bool), its first and last frame those of what remains. Returns how many were taken off."""
+    if not any(drop):
+        return 0
+    for (_, c, row), gone in zip(tr.observations, drop):
+        if gone:
+            used[c][row] = False
+    tr.observations = [o for o, gone in zip(tr.observations, drop) if not gone]
+    if tr.observations:
+        tr.first_frame, tr.last_frame = min(f for f, _, _ in tr.observations), max(f for f, _, _ in tr.observations)
+    return int(sum(drop))
+
+
 def release_unverified(groups: Sequence[Sequence[Track]], used: Sequence[np.ndarray], max_frames: int) -> int:
     """Take off each hand (group of tracks) the one-view detections more than `max_frames` frames from every one of
     its triangulated frames: nothing but the image motion ties them to the hand (a track followed by one camera
@@ -386,17 +401,7 @@ def release_unverified(groups: Sequence[Sequence[Track]], used: Sequence[np.ndar
             if not tr.observations:
                 continue
             frames = np.array([f for f, _, _ in tr.observations])
-            far = np.abs(frames - stereo[nearest_index(stereo, frames)]) > max_frames
-            if not far.any():
-                continue
-            for (f, c, row), drop in zip(tr.observations, far):
-                if drop:
-                    used[c][row] = False
-            tr.observations = [o for o, drop in zip(tr.observations, far) if not drop]
-            kept = frames[~far]
-            if kept.size:
-                tr.first_frame, tr.last_frame = int(kept.min()), int(kept.max())
-            released += int(far.sum())
+            released += _take_off(tr, np.abs(frames - stereo[nearest_index(stereo, frames)]) > max_frames, used)
     return released
 
 
@@ -410,14 +415,7 @@ def palms_from_hand(group: Sequence[Track], view: ViewDetections, frames: np.nda
     if stereo.size == 0 or frames.size == 0:
         return np.full(frames.size, np.nan)
     joints = np.concatenate([np.asarray(tr.stereo_joints).reshape(-1, 21, 3) for tr in group])
-    order = np.argsort(stereo, kind="stable")
-    stereo, joints = stereo[order], joints[order]
-    after = np.clip(np.searchsorted(stereo, frames, side="left"), 0, stereo.size - 1)
-    before = np.clip(np.searchsorted(stereo, frames, side="right") - 1, 0, stereo.size - 1)
-    span = (stereo[after] - stereo[before]).astype(np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w = np.clip(np.where(span > 0, (frames - stereo[before]) / span, 0.0), 0.0, 1.0)
-    hand = joints[before] + w[:, None, None] * (joints[after] - joints[before])  # (R, 21, 3)
+    hand, _ = predict_landmarks(frames, np.zeros(frames.size, int), stereo, np.zeros(stereo.size, int), joints)
     projected = project(hand.reshape(-1, 3), view.camera).reshape(-1, 21, 2)
     offset = np.linalg.norm(view.pixels[rows] - projected, axis=-1)
     distance = nanmedian_last(np.where(np.isfinite(offset), offset, np.nan))
@@ -474,18 +472,8 @@ def release_contradicting_labels(groups: Sequence[Sequence[Track]], views: Seque
                     if not away >= min_palms:  # NaN (no triangulated frame to compare with) keeps the run
                         continue
                 drop |= {(int(f), c, int(r)) for f, r in zip(frames[a:b], run)}
-        if not drop:
-            continue
         for tr in group:
-            kept = [o for o in tr.observations if o not in drop]
-            if len(kept) == len(tr.observations):
-                continue
-            for f, c, row in tr.observations:
-                if (f, c, row) in drop:
-                    used[c][row] = False
-            tr.observations = kept
-            if kept:
-                tr.first_frame, tr.last_frame = min(f for f, _, _ in kept), max(f for f, _, _ in kept)
+            _take_off(tr, [o in drop for o in tr.observations], used)
         released += len(drop)
     return released
 
