@@ -190,6 +190,11 @@ association:
                              # false: the hand's 3D track gate alone says whether the pair is the hand (a hand with
                              # one view's detection 12-40 px off can triangulate a palm of 23-39 mm, README
                              # "Scenario benchmark")
+  fill_two_hands_max_mm: 20.0    # a pair whose two views look like two hands (above) still fills when it triangulates
+                                 # within this (median joint distance) of the hand's 3D interpolated between its
+                                 # triangulated frames: one view is then a mirror-image fit of the hand (seeds
+                                 # 9000-9029, association alone: frames_to_recover <= 5 in 14 -> 16 sessions); null:
+                                 # never
   same_hand_max_overlap: 0.1    # two stereo hands of one person and side sharing at most this share of their
                                 # triangulated frames (of the shorter's) are one hand cut in two (a person has one
                                 # left and one right hand); null: never joined
@@ -207,6 +212,10 @@ association:
                                  # 264 sessions of seeds 1-24, 1000-8029; README "Scenario benchmark"); 0 frames:
                                  # never, 0 palms: wherever they lie
   one_view_min_frames: 25    # detections such a hand needs
+  one_view_pair_min_frames: 5    # a one-view hand of its own whose detections pair consistently (pair cost without
+                                 # the palm's range within cross_view_gate_px, views not looking like two hands) with
+                                 # a stereo hand's lone other view in at least this many frames, and in most frames
+                                 # where that hand holds the other camera alone, is that hand (0: never)
   one_view_label_agreement: 0.9    # a one-view hand whose MediaPipe labels agree this much (score-weighted) counts
                                    # as confidently of that side when all hands' persons are decided together
                                    # (a person never holds two such hands of one side at once); null: never

@@ -169,6 +169,7 @@ properties:
       fill_gate_px: {type: number, minimum: 0, default: 25.0}
       fill_after_one_view: {type: boolean, default: true}
       fill_checks_palm: {type: boolean, default: false}
+      fill_two_hands_max_mm: {type: [number, "null"], exclusiveMinimum: 0, default: 20.0}
       same_hand_max_overlap: {type: [number, "null"], minimum: 0, maximum: 1, default: 0.1}
       one_view_tracks: {type: boolean, default: true}
       one_view_release_frames: {type: integer, minimum: 0, default: 15}
@@ -176,6 +177,7 @@ properties:
       label_release_share: {type: number, minimum: 0, maximum: 1, default: 0.7}
       label_release_min_palms: {type: number, minimum: 0, default: 1.0}
       one_view_min_frames: {type: integer, minimum: 1, default: 25}
+      one_view_pair_min_frames: {type: integer, minimum: 0, default: 5}
       one_view_label_agreement: {type: [number, "null"], minimum: 0.5, maximum: 1, default: 0.9}
       one_view_person_sizes: {type: boolean, default: true}
       one_view_person_change_evidence: {type: number, minimum: 0, default: 5.0}

@@ -84,7 +84,9 @@ Method, per frame ``t``:
    ``cross_view_gate_px``, or it was released) gets that detection when the pair costs at most ``fill_gate_px``
    (its landmarks reprojecting consistently; its palm need not be of plausible size unless ``fill_checks_palm``),
    triangulates within the track gate of the hand's nearest triangulated frame, and its two views do not look like
-   two hands (world landmarks agreeing less than ``two_hands_world_agreement`` and labels differing).
+   two hands (world landmarks agreeing less than ``two_hands_world_agreement`` and labels differing) unless it
+   triangulates within ``fill_two_hands_max_mm`` of the hand's 3D interpolated between its triangulated frames (one
+   view is then a mirror-image fit of the hand).
 8. Hands seen by one camera only (``one_view_tracks``, :mod:`hands3d.association.one_view`): the detections
    no track took, linked per camera over time; a tracklet of ``one_view_min_frames`` or more is a hand of its
    own (cut where it moves from one person to the other), its person from its size-estimated forearm anchor (with
@@ -93,7 +95,11 @@ Method, per frame ``t``:
    once the persons are decided, two stereo hands of the same person and side sharing at most that share of their
    triangulated frames are one hand, cut where the tracker lost it and too far apart for the stitch; where the two
    hold different detections of one camera in one frame, the one with the nearer triangulated frame stays. The
-   one-view hands of step 8 are then joined to a hand of their person and side by the same rule.
+   one-view hands of step 8 are then joined to a hand of their person and side by the same rule. A one-view hand
+   still of its own whose detections pair consistently with a stereo hand's lone other view in at least
+   ``one_view_pair_min_frames`` frames and in most of the frames where that hand holds the other camera alone is that
+   hand, whatever person and side it was given (:func:`hands3d.association.one_view.hands_paired_in_stereo`): two
+   views that triangulate into one hand outrank how each was tracked.
 
 hand_id is numbered 0..n-1 in order of first appearance (frame, then camera order, then detection).
 Only the first two cameras form pairs.
@@ -116,7 +122,14 @@ from hands3d.association.identity import (
     persons_together,
     side_score,
 )
-from hands3d.association.one_view import OneViewHand, label_side, one_view_hands, one_view_side, same_hands
+from hands3d.association.one_view import (
+    OneViewHand,
+    hands_paired_in_stereo,
+    label_side,
+    one_view_hands,
+    one_view_side,
+    same_hands,
+)
 from hands3d.association.pairing import StereoCandidates, stereo_candidates
 from hands3d.association.params import AssociationParams
 from hands3d.association.repair import drop_ghost_hands, repair_groups
@@ -172,10 +185,10 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     return persons
 
 
-def _fill_again(groups: list[list[Track]], views: Sequence[ViewDetections], candidates: StereoCandidates,
-                records: list[tuple[int, int, int, int]], params: AssociationParams) -> list[tuple[int, int, int, int]]:
-    """The fill (:func:`hands3d.association.fill_views.fill_missing_views`) once more, on the final records
-    (frame, view, detection, group): the detections no hand holds are the free ones."""
+def _held_rows(views: Sequence[ViewDetections], records: list[tuple[int, int, int, int]]
+               ) -> tuple[list[tuple[int, int, int, int]], list[np.ndarray]]:
+    """The records (frame, view, detection, group) of the first two views as (frame, view, row, group), row the
+    detection's index in its view, and per view (N,) bool: the detections some record holds."""
     table = pd.DataFrame(records, columns=["frame", "view", "detection", "group"]).drop_duplicates(
         ["frame", "view", "detection"])
     held, used = [], []
@@ -186,6 +199,14 @@ def _fill_again(groups: list[list[Track]], views: Sequence[ViewDetections], cand
         taken = np.zeros(len(view), dtype=bool)
         taken[mine["row"].to_numpy()] = True
         used.append(taken)
+    return held, used
+
+
+def _fill_again(groups: list[list[Track]], views: Sequence[ViewDetections], candidates: StereoCandidates,
+                records: list[tuple[int, int, int, int]], params: AssociationParams) -> list[tuple[int, int, int, int]]:
+    """The fill (:func:`hands3d.association.fill_views.fill_missing_views`) once more, on the final records
+    (frame, view, detection, group): the detections no hand holds are the free ones."""
+    held, used = _held_rows(views, records)
     return fill_missing_views(groups, views, candidates, used, params, held=held)
 
 
@@ -306,11 +327,18 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
     if params.one_view_tracks:
         owners = same_hands(hands, views, groups, persons, sides)
         n_stereo = len(groups)
-        for k, (hand, g) in enumerate(zip(hands, owners)):
+        kept_rows = [h.rows for h in hands]
+        if params.one_view_pair_min_frames > 0 and hands:
+            joined = [(int(views[h.view].frame[r]), h.view, int(views[h.view].detection[r]), g)
+                      for h, g in zip(hands, owners) if g < n_stereo for r in h.rows]
+            held, _ = _held_rows(views, records + joined)
+            owners, kept_rows = hands_paired_in_stereo(hands, views, candidates, held, n_stereo, owners,
+                                                       params.cross_view_gate_px, params.one_view_pair_min_frames)
+        for k, (hand, g, rows) in enumerate(zip(hands, owners, kept_rows)):
             persons.append(hand.person)
             sides.append(hand.side)
             view = views[hand.view]
-            records += [(int(view.frame[r]), hand.view, int(view.detection[r]), g) for r in hand.rows]
+            records += [(int(view.frame[r]), hand.view, int(view.detection[r]), g) for r in rows]
         if hands:
             log.info("association: %d one-view hands, %d of them joined to a hand of the same person and side",
                      len(hands), sum(g != n_stereo + k for k, g in enumerate(owners)))

@@ -18,7 +18,13 @@ one view, and that frame's views are split between a hand and nothing.
   pair puts it;
 - its two views do not look like two different hands: MediaPipe's world landmarks agreeing less than
   ``two_hands_world_agreement`` and labels differing, both (:func:`hands3d.association.pairing.look_like_two_hands`,
-  the candidates' ``two_hands``);
+  the candidates' ``two_hands``), unless it triangulates within ``fill_two_hands_max_mm`` (median joint distance) of
+  the hand's 3D interpolated between its triangulated frames
+  (:func:`hands3d.reconstruction.mono.predict_landmarks`). Such a pair is then most likely the hand itself with one
+  view a mirror-image fit (label and world landmarks both wrong). On seeds 9000-9029, many confusions longer than 5
+  frames began at a single frame of this kind. Of the fills such pairs would have made there (within the track
+  gate), 29 within 20 mm took the hand's own detection, 8 another hand's (4 sessions, touching hands) and 35 one
+  that perfect association puts on no hand (a duplicate or stray fit); beyond 20 mm, 6, 23 and 35;
 - it is the cheapest such pair of that hand-frame and of that free detection.
 
 It runs before the hands seen by one camera only are linked (:mod:`hands3d.association.one_view`): a detection
@@ -44,6 +50,7 @@ from hands3d.association.pairing import StereoCandidates
 from hands3d.association.params import AssociationParams
 from hands3d.association.tracks import Track, nanmedian_last, nearest_index
 from hands3d.association.views import ViewDetections
+from hands3d.reconstruction.mono import predict_landmarks
 
 log = logging.getLogger(__name__)
 
@@ -87,8 +94,10 @@ def fill_missing_views(groups: Sequence[Sequence[Track]], views: Sequence[ViewDe
     frame = cand.frame[pick]
     keep = np.array([(int(g), int(f)) in single for g, f in zip(group, frame)], dtype=bool)
     pick, group, frame = pick[keep], group[keep], frame[keep]
-    # the hand's nearest triangulated frame, and the gate at that distance
+    # the hand's nearest triangulated frame, and the gate at that distance; for a pair whose views look like two
+    # hands, its distance from the hand's 3D interpolated between its triangulated frames
     near = np.ones(pick.size, dtype=bool)
+    from_hand = np.full(pick.size, np.inf)
     for g in np.unique(group):
         at = np.flatnonzero(group == g)
         if g >= len(groups):
@@ -108,8 +117,16 @@ def fill_missing_views(groups: Sequence[Sequence[Track]], views: Sequence[ViewDe
         gate = np.minimum(params.track_gate_mm + params.track_gate_growth_mm * gap, params.track_gate_max_mm)
         d = np.linalg.norm(cand.points[pick[at]] - joints[k], axis=-1)
         near[at] = nanmedian_last(np.where(np.isfinite(d), d, np.nan)) <= gate
-    pick, group, frame = pick[near], group[near], frame[near]
+        flagged = at[cand.two_hands[pick[at]]]
+        if flagged.size and params.fill_two_hands_max_mm is not None:
+            hand, _ = predict_landmarks(frame[flagged], np.zeros(flagged.size, int), stereo_frames,
+                                        np.zeros(stereo_frames.size, int), joints)
+            d = np.linalg.norm(cand.points[pick[flagged]] - hand, axis=-1)
+            from_hand[flagged] = np.nan_to_num(nanmedian_last(np.where(np.isfinite(d), d, np.nan)), nan=np.inf)
+    pick, group, frame, from_hand = pick[near], group[near], frame[near], from_hand[near]
     alike = ~cand.two_hands[pick]  # without world landmarks: nothing against
+    if params.fill_two_hands_max_mm is not None:
+        alike |= from_hand <= params.fill_two_hands_max_mm
     pick, group, frame = pick[alike], group[alike], frame[alike]
     if pick.size == 0:
         return []

@@ -33,8 +33,10 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+import pandas as pd
 
 from hands3d.association.identity import forearm_anchors, split_persons
+from hands3d.association.pairing import StereoCandidates
 from hands3d.association.params import AssociationParams
 from hands3d.association.side_changes import side_change_points
 from hands3d.association.tracks import Track, assign, hand_frames, nanmedian_last
@@ -328,3 +330,61 @@ def same_hands(hands: list[OneViewHand], views: list[ViewDetections], groups: li
         owners_key.append((hand.person, hand.side) if target == len(groups) + k else None)
         owners_frames.append(frames)
     return out
+
+
+def hands_paired_in_stereo(hands: list[OneViewHand], views: Sequence[ViewDetections], cand: StereoCandidates,
+                           held: Sequence[tuple[int, int, int, int]], n_stereo: int, owners: Sequence[int],
+                           gate_px: float, min_pairs: int) -> tuple[list[int], list[np.ndarray]]:
+    """Which stereo hand a one-view hand of its own is, by the pairs its detections make with that hand's.
+
+    A one-view hand is made of detections no stereo hand took, so where the stereo hand holds the other camera's
+    detection alone, the two may be one hand seen by both cameras and split between two tracks (a stereo track
+    released by one camera and continued by the other's one-view hand). Two views that triangulate into one hand
+    outrank how each was tracked: the one-view hand k (owners[k] == n_stereo + k, joined to no hand yet) is stereo
+    hand g's when, in at least `min_pairs` frames and in more than half of the frames where g holds the other
+    camera's detection alone, that detection and k's pair consistently (candidates' ``fill_cost`` at most `gate_px`,
+    the two views not looking like two hands). Of several such stereo hands, the one with the most such frames. The
+    hands are taken in order, and a joined hand's detections count as g's for the next.
+
+    held: the stereo hands' detections as records (frame, view, row, group), row the detection's index in its view;
+    owners: :func:`same_hands`' result. Returns the owners updated, and per hand the rows (of its view) it keeps:
+    where g already holds a detection of k's camera, k's detection goes to no hand.
+    """
+    owners = list(owners)
+    kept = [h.rows for h in hands]
+    table = pd.DataFrame(list(held), columns=["frame", "view", "row", "group"])
+    table = table[(table["view"] < 2) & (table["group"] < n_stereo)].drop_duplicates(["frame", "view", "row"])
+    if table.empty or len(cand.row_a) == 0 or min_pairs <= 0:
+        return owners, kept
+    alone = table[table.groupby(["group", "frame"])["view"].transform("nunique") == 1]
+    index = pd.DataFrame({"row_a": cand.row_a, "row_b": cand.row_b, "k": np.arange(len(cand.row_a))})
+    for k, hand in enumerate(hands):
+        if owners[k] != n_stereo + k or hand.view > 1:
+            continue
+        mine = pd.DataFrame({"frame": views[hand.view].frame[hand.rows], "mine": hand.rows})
+        other = alone[alone["view"] == 1 - hand.view].merge(mine, on="frame")
+        if other.empty:
+            continue
+        a, b = ("mine", "row") if hand.view == 0 else ("row", "mine")
+        pairs = other.merge(index, left_on=[a, b], right_on=["row_a", "row_b"], how="left")
+        at = pairs["k"].to_numpy()
+        found = np.isfinite(at)
+        ok = np.zeros(len(pairs), dtype=bool)
+        idx = at[found].astype(np.int64)
+        ok[found] = (cand.fill_cost[idx] <= gate_px) & ~cand.two_hands[idx]
+        count = pd.DataFrame({"group": pairs["group"].to_numpy(), "ok": ok}).groupby("group")["ok"].agg(["sum", "size"])
+        good = count[(count["sum"] >= min_pairs) & (count["sum"] > 0.5 * count["size"])]
+        if good.empty:
+            continue
+        g = int(good["sum"].idxmax())
+        same_view = table[(table["group"] == g) & (table["view"] == hand.view)]["frame"].to_numpy()
+        kept[k] = hand.rows[~np.isin(views[hand.view].frame[hand.rows], same_view)]
+        owners[k] = g
+        # g now holds these detections: a later one-view hand of this camera cannot take the same frames
+        table = pd.concat([table, pd.DataFrame({"frame": views[hand.view].frame[kept[k]], "view": hand.view,
+                                                "row": kept[k], "group": g})], ignore_index=True)
+        alone = table[table.groupby(["group", "frame"])["view"].transform("nunique") == 1]
+        log.info("association: a one-view hand of camera %d (%d detections) pairs with stereo hand %d in %d of %d "
+                 "frames: joined to it", hand.view, hand.rows.size, g, int(good.loc[g, "sum"]),
+                 int(good.loc[g, "size"]))
+    return owners, kept

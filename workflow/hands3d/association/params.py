@@ -68,6 +68,8 @@ class AssociationParams(Settings, section="association"):
     fill_after_one_view: bool = True  # the same once more after the one-view hands are linked and joined
     fill_checks_palm: bool = False  # a filled pair's palm must also lie within min_palm_mm..max_palm_mm (False: the
     # hand's 3D track gate is the fill's test of where the pair puts it)
+    fill_two_hands_max_mm: float | None = 20.0  # a pair whose views look like two hands fills when it triangulates
+    # within this of the hand's 3D interpolated between its triangulated frames (None: never)
     same_hand_max_overlap: float | None = 0.1  # two stereo hands of one person and side sharing at most this
     # share of their triangulated frames (of the shorter's) are one hand (None: never joined)
     one_view_tracks: bool = True  # detections no stereo track took, linked per camera into hands of their own
@@ -79,6 +81,9 @@ class AssociationParams(Settings, section="association"):
     label_release_min_palms: float = 1.0  # ... and its detections lie at least this many projected palm lengths
     # (median) from the hand's 3D interpolated between its triangulated frames (0: wherever they lie)
     one_view_min_frames: int = 25  # detections such a one-view hand needs
+    one_view_pair_min_frames: int = 5  # a one-view hand of its own whose detections pair consistently (pair cost
+    # without the palm's range within cross_view_gate_px) with a stereo hand's other view in at least this many
+    # frames, and in most frames where that hand holds the other camera alone, is that hand (0: never)
     one_view_label_agreement: float | None = 0.9  # a one-view hand whose MediaPipe labels agree this much counts
     # as confidently of that side when the persons of all hands are decided together (None: never)
     one_view_person_sizes: bool = True  # a one-view hand's person: placed with each person's hand size in turn
