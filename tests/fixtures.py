@@ -332,3 +332,13 @@ def ghost_scene(n: int = 50) -> tuple[dict[str, np.ndarray], dict[tuple[str, int
     hands = {"0/Right": c1 + 1.12 * (ghost - c1), "1/Left": c2 + 0.88 * (ghost - c2)}
     late = np.arange(n) >= 20
     return hands, {("0/Right", 1): late, ("1/Left", 0): late}
+
+
+def detection_keys(truth: pd.DataFrame, views: list) -> list[np.ndarray]:
+    """Per view (in CAMERAS order), the true hand key ("person/side") of each detection row: truth is
+    :func:`render_detections`' truth table, views the loaded ViewDetections."""
+    out = []
+    for camera, view in zip(CAMERAS, views):
+        key = truth[truth["camera"] == camera.name].set_index(["frame", "detection"])["key"]
+        out.append(key.loc[list(zip(view.frame, view.detection))].to_numpy())
+    return out

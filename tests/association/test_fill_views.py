@@ -13,7 +13,7 @@ from hands3d.association.pairing import stereo_candidates
 from hands3d.association.tracks import Track
 from hands3d.association.views import load_views
 
-from fixtures import CAMERAS, render_detections, scene
+from fixtures import CAMERAS, detection_keys, render_detections, scene
 
 N = 60
 NOISY = slice(20, 40)
@@ -36,19 +36,11 @@ def _unused(views):
     return [np.zeros(len(view), dtype=bool) for view in views]
 
 
-def _keys(truth, views):
-    out = []
-    for camera, view in zip(CAMERAS, views):
-        key = truth[truth["camera"] == camera.name].set_index(["frame", "detection"])["key"]
-        out.append(key.loc[list(zip(view.frame, view.detection))].to_numpy())
-    return out
-
-
 def test_the_other_views_free_detection_of_a_hand_frame_is_given_to_the_hand():
     landmarks, truth = _noisy_in_camera_2()
     views = load_views(landmarks, CAMERAS)
     cand = stereo_candidates(views[0], views[1], AssociationParams())
-    key_a, key_b = _keys(truth, views)
+    key_a, key_b = detection_keys(truth, views)
     true = (key_a[cand.row_a] == "0/Right") & (key_b[cand.row_b] == "0/Right") & (cand.frame >= 20) & (cand.frame < 40)
     assert (cand.cost[true] > AssociationParams().cross_view_gate_px).sum() >= 6  # above the pairing gate ...
     assert (cand.cost[true] <= 25.0).all()  # ... and below the fill gate
@@ -79,7 +71,7 @@ def test_a_free_detection_that_pairs_cheaply_but_puts_the_hand_elsewhere_is_not_
     views = load_views(landmarks, CAMERAS)
     params = AssociationParams()
     cand = stereo_candidates(views[0], views[1], params)
-    key_a, key_b = _keys(truth, views)
+    key_a, key_b = detection_keys(truth, views)
     lure = (key_a[cand.row_a] == "0/Right") & (key_b[cand.row_b] == "2/Right")
     assert lure.sum() >= 10 and (cand.cost[lure] <= params.fill_gate_px).all()  # the decoy pairs with the hand
     # the hand as tracked: both views outside frames 20-39, camera 1 alone inside them; the other hands' tracks
@@ -141,7 +133,7 @@ def test_the_final_records_fill_a_stereo_hands_frame_and_never_a_one_view_hands(
     views = load_views(landmarks, CAMERAS)
     params = AssociationParams()
     cand = stereo_candidates(views[0], views[1], params)
-    key_a, key_b = _keys(truth, views)
+    key_a, key_b = detection_keys(truth, views)
     free = np.flatnonzero(key_b == "0/Right")
     assert free.size == 1 and int(views[1].frame[free[0]]) == 30
     mine = np.flatnonzero(key_a == "0/Right")  # camera 1's detections of the hand, as the final records hold them
@@ -179,7 +171,7 @@ def test_a_pair_of_implausible_palm_size_still_fills_its_hands_frame_unless_fill
     too."""
     hands, landmarks, truth = _seen_by_camera_2_once()
     views = load_views(landmarks, CAMERAS)
-    key_a, key_b = _keys(truth, views)
+    key_a, key_b = detection_keys(truth, views)
     free = int(np.flatnonzero(key_b == "0/Right")[0])
     mine = np.flatnonzero(key_a == "0/Right")
     held_row = int(mine[views[0].frame[mine] == 30][0])

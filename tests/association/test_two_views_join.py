@@ -20,18 +20,10 @@ from hands3d.association.pairing import stereo_candidates
 from hands3d.association.tracks import Track
 from hands3d.association.views import load_views
 
-from fixtures import CAMERAS, hand_pose, mediapipe_world, render_detections, scene
+from fixtures import CAMERAS, detection_keys, hand_pose, mediapipe_world, render_detections, scene
 
 N = 60
 MIRRORED = np.arange(20, 40)  # frames where camera 2's fit of person 0's right hand is a mirror image
-
-
-def _keys(truth, views):
-    out = []
-    for camera, view in zip(CAMERAS, views):
-        key = truth[truth["camera"] == camera.name].set_index(["frame", "detection"])["key"]
-        out.append(key.loc[list(zip(view.frame, view.detection))].to_numpy())
-    return out
 
 
 def _mirrored_in_camera_2():
@@ -74,7 +66,7 @@ def test_a_mirror_image_fit_on_the_hands_3d_fills_its_frame_with_fill_two_hands_
     views = load_views(landmarks, CAMERAS)
     params = AssociationParams()
     cand = stereo_candidates(views[0], views[1], params)
-    keys = _keys(truth, views)
+    keys = detection_keys(truth, views)
     true = (keys[0][cand.row_a] == "0/Right") & (keys[1][cand.row_b] == "0/Right") & np.isin(cand.frame, MIRRORED)
     assert true.sum() == MIRRORED.size and cand.two_hands[true].all()  # each pair looks like two hands
     assert (cand.fill_cost[true] <= params.fill_gate_px).all()  # and is consistent
@@ -108,7 +100,7 @@ def _split_between_tracks():
     views = load_views(landmarks, CAMERAS)
     params = AssociationParams()
     cand = stereo_candidates(views[0], views[1], params)
-    key_a, key_b = _keys(truth, views)
+    key_a, key_b = detection_keys(truth, views)
     late = views[1].frame >= 30
     mine_a = np.flatnonzero(key_a == "0/Right")
     held = [(int(views[0].frame[r]), 0, int(r), 0) for r in mine_a]
@@ -170,7 +162,7 @@ def test_a_one_view_hand_whose_pairs_look_like_two_hands_is_not_joined():
     views = load_views(landmarks, CAMERAS)
     params = AssociationParams()
     cand = stereo_candidates(views[0], views[1], params)
-    keys = _keys(truth, views)
+    keys = detection_keys(truth, views)
     _, held = _one_view_frames_of_hand(hands, views, keys)
     held = [h for h in held if h[3] == 0]
     mirrored = np.flatnonzero((keys[1] == "0/Right") & np.isin(views[1].frame, MIRRORED))
