@@ -13,7 +13,7 @@ from hands3d.association.one_view import OneViewHand, label_side, person_votes, 
 from hands3d.association.pairing import stereo_candidates
 from hands3d.association.views import load_views
 
-from fixtures import CAMERAS, associated, hand_pose, render_detections, scene, smooth
+from fixtures import CAMERAS, associated, detection_keys, hand_pose, render_detections, scene, smooth
 
 CENTRE = {0: np.array([-530.0, 0.0, 1300.0]), 1: np.array([530.0, 0.0, 1300.0])}
 
@@ -32,9 +32,7 @@ def _mislabelled_in_camera_2(key: str = "0/Right", n: int = 60, seed: int = 3):
 def test_pairs_whose_views_labels_differ_vote_for_the_side_at_the_set_weight():
     landmarks, truth = _mislabelled_in_camera_2()
     views = load_views(landmarks, CAMERAS)
-    keys = [truth[truth["camera"] == c.name].set_index(["frame", "detection"])["key"] for c in CAMERAS]
-    key_a = keys[0].loc[list(zip(views[0].frame, views[0].detection))].to_numpy()
-    key_b = keys[1].loc[list(zip(views[1].frame, views[1].detection))].to_numpy()
+    key_a, key_b = detection_keys(truth, views)
     votes = {}
     for weight in (0.0, 0.5, 1.0):
         cand = stereo_candidates(views[0], views[1], replace(AssociationParams(), mixed_label_side_weight=weight))

@@ -14,7 +14,7 @@ from hands3d.association.repair import clear_pairs, repair_groups, repair_labels
 from hands3d.association.tracks import Track
 from hands3d.association.views import load_views
 
-from fixtures import CAMERAS, ghost_scene, hand_pose, render_detections, scene, smooth, wobble
+from fixtures import CAMERAS, detection_keys, ghost_scene, hand_pose, render_detections, scene, smooth, wobble
 
 PARAMS = AssociationParams()
 KEYS = ("0/Right", "1/Left")
@@ -42,11 +42,7 @@ def _truth_labels(landmarks, truth, keys=KEYS):
     """Views, candidates and the true label (index in `keys`) of every detection row."""
     views = load_views(landmarks, CAMERAS, 0.0)
     cand = stereo_candidates(views[0], views[1], PARAMS)
-    labels = []
-    for v, view in enumerate(views):
-        mine = truth[truth["camera"] == CAMERAS[v].name].set_index(["frame", "detection"])["key"]
-        found = mine.reindex(list(zip(view.frame.tolist(), view.detection.tolist()))).to_numpy()
-        labels.append(np.array([list(keys).index(k) for k in found], dtype=np.int64))
+    labels = [np.array([list(keys).index(k) for k in found], dtype=np.int64) for found in detection_keys(truth, views)]
     return views, cand, labels
 
 
