@@ -78,7 +78,9 @@ Method, per frame ``t``:
    ``persons_together``, once the one-view hands of step 8 are known, the persons of all hands, stereo and
    one-view, are decided again at once (:func:`hands3d.association.identity.persons_together`): of all splits into
    two persons, the one whose anchors spread least, with a price (``crowd_mm``) on every frame where a person
-   would hold three hands (or two confident ones of one side).
+   would hold three hands (or two confident ones of one side); a one-view hand whose forearm points in its image
+   at one person's stereo hands by ``one_view_pointing_pin``, or at its own person's by ``one_view_pointing_keep``,
+   is kept with that person (:func:`hands3d.association.one_view.pointing_vote`).
 7. Views filled in (``fill_gate_px``, :mod:`hands3d.association.fill_views`): a frame where a hand holds one
    camera's detection and the other camera's detection of it lies free (its pair cost was above
    ``cross_view_gate_px``, or it was released) gets that detection when the pair costs at most ``fill_gate_px``
@@ -128,6 +130,7 @@ from hands3d.association.one_view import (
     label_side,
     one_view_hands,
     one_view_side,
+    pointing_vote,
     same_hands,
 )
 from hands3d.association.pairing import StereoCandidates, stereo_candidates
@@ -173,8 +176,10 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     confident = np.array([np.sign(s) if abs(s) >= params.side_min_evidence else 0.0 for s in scores]
                          + [label_side(views[h.view], h.rows, params.one_view_label_agreement) for h in hands])
     initial = persons + [h.person for h in hands]
+    pinned = np.r_[np.full(len(groups), -1), _pointed_persons(hands, views, anchors[:len(groups)], persons, params)]
     new = persons_together(anchors, presence, confident, wrists, cameras, initial, params.crowd_mm,
-                           np.r_[np.ones(len(groups), bool), np.zeros(len(hands), bool)], params.max_person_span_mm)
+                           np.r_[np.ones(len(groups), bool), np.zeros(len(hands), bool)], params.max_person_span_mm,
+                           pinned.astype(int))
     if new != initial:
         log.info("association: persons of the %d hands decided together: %s -> %s", len(new), initial, new)
     for h, p in zip(hands, new[len(groups):]):
@@ -183,6 +188,30 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     for h in hands:
         h.side = one_view_side(h, views[h.view], groups, persons, sides, scores, params)
     return persons
+
+
+def _pointed_persons(hands: list[OneViewHand], views: list[ViewDetections], stereo_anchors: list[np.ndarray],
+                     persons: list[int], params: AssociationParams) -> np.ndarray:
+    """(len(hands),) int per one-view hand: the person its forearm points to in its image
+    (:func:`hands3d.association.one_view.pointing_vote` against the median forearm anchors of each person's stereo
+    hands) when it points there by at least ``one_view_pointing_pin``, or its own person when it points there by at
+    least ``one_view_pointing_keep``; -1 (free) otherwise."""
+    pinned = np.full(len(hands), -1)
+    centre = {p: np.median(np.concatenate(mine), axis=0) for p in (0, 1)
+              if (mine := [a for a, q in zip(stereo_anchors, persons) if q == p and len(a)])}
+    if len(centre) < 2:
+        return pinned
+    for k, h in enumerate(hands):
+        vote = pointing_vote(views[h.view], h.rows, centre)
+        towards = 1 if vote > 0 else 0
+        if params.one_view_pointing_pin is not None and abs(vote) >= params.one_view_pointing_pin:
+            pinned[k] = towards
+        elif params.one_view_pointing_keep is not None and abs(vote) >= params.one_view_pointing_keep \
+                and towards == h.person:
+            pinned[k] = h.person
+    if (pinned >= 0).any():
+        log.info("association: one-view hands pointing at a person, kept with them: %s", pinned.tolist())
+    return pinned
 
 
 def _held_rows(views: Sequence[ViewDetections], records: list[tuple[int, int, int, int]]

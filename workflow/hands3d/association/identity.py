@@ -120,7 +120,8 @@ MAX_JOINT_HANDS = 14
 
 def persons_together(anchors: list[np.ndarray], presence: np.ndarray, sides: np.ndarray, wrists: list[np.ndarray],
                      cameras: Sequence[Camera], initial: Sequence[int], crowd_mm: float,
-                     stereo: np.ndarray | None = None, max_span_mm: float | None = None) -> list[int]:
+                     stereo: np.ndarray | None = None, max_span_mm: float | None = None,
+                     pinned: np.ndarray | None = None) -> list[int]:
     """0/1 per hand, every hand at once, stereo and one-view: two persons, each with at most two hands at a time.
 
     anchors: per hand its forearm anchors (F_h, 3) (finite rows); presence: (H, F) bool, the frames each hand is
@@ -134,6 +135,9 @@ def persons_together(anchors: list[np.ndarray], presence: np.ndarray, sides: np.
     stereo: (H,) bool, the hands placed by triangulation (their anchors are trusted); two of them whose median
     anchors lie more than `max_span_mm` apart are never one person (a person's forearm anchors, near the elbows,
     are closer), unless every split breaks that.
+    pinned: (H,) int, -1 for a free hand, else the person (numbered as in `initial`) the hand belongs to: it is put
+    with that person's stereo hand of the most anchors and apart from the other person's, unless every split left
+    by `max_span_mm` breaks that (:func:`hands3d.association.one_view.pointing_vote`).
     Person 0 is the one nearer camera 1 (:func:`nearer_first`).
     """
     n = len(anchors)
@@ -168,8 +172,27 @@ def persons_together(anchors: list[np.ndarray], presence: np.ndarray, sides: np.
         together = np.any(member[:, a] == member[:, b], axis=1)  # (S,) a split that puts such two in one person
         if not together.all():
             cost = np.where(together, np.inf, cost)
+    if pinned is not None and stereo is not None:
+        ok = _pinned_splits(member, np.asarray(pinned), np.asarray(stereo, bool) & known, weight, initial)
+        if (ok & np.isfinite(cost)).any():
+            cost = np.where(ok, cost, np.inf)
     best = member[int(np.argmin(cost))].astype(int)
     return nearer_first(best, wrists, cameras)
+
+
+def _pinned_splits(member: np.ndarray, pinned: np.ndarray, stereo: np.ndarray, weight: np.ndarray,
+                   initial: Sequence[int]) -> np.ndarray:
+    """(S,) bool: the splits `member` (S, H) that put every pinned hand (`pinned` (H,) >= 0, a person of `initial`)
+    with that person's stereo hand of the largest `weight` and apart from the other person's."""
+    initial = np.asarray(initial)
+    ok = np.ones(member.shape[0], dtype=bool)
+    for hand in np.flatnonzero(pinned >= 0):
+        for person, same in ((pinned[hand], True), (1 - pinned[hand], False)):
+            refs = np.flatnonzero(stereo & (initial == person))
+            if refs.size:
+                ref = refs[np.argmax(weight[refs])]
+                ok &= (member[:, hand] == member[:, ref]) == same
+    return ok
 
 
 def side_score(tracks: Sequence[Track], views: list[ViewDetections], params: AssociationParams) -> float:

@@ -21,7 +21,8 @@ stereo hands (here the person whose stereo hands' forearm anchors are nearest to
 ``one_view_person_sizes``, the hand is placed with each person's own hand size in turn, :func:`place_by_person`:
 children's and adults' hands differ by half, and one size for everyone puts a child's hand twice as far; with
 ``persons_together`` the association then decides the persons of all hands at once,
-:func:`hands3d.association.identity.persons_together`, and the sides again). Its side: if that person has a stereo
+:func:`hands3d.association.identity.persons_together`, and the sides again; a hand whose forearm points in its image
+clearly at one person, :func:`pointing_vote`, stays with that person there). Its side: if that person has a stereo
 hand over most of its frames and that hand's side is confident, the other side (one person, one left and one right
 hand); otherwise MediaPipe's labels, weighted by their scores.
 """
@@ -243,6 +244,39 @@ def person_votes(anchors: np.ndarray, centre: dict[int, np.ndarray]) -> np.ndarr
     with np.errstate(invalid="ignore"):
         votes = (np.linalg.norm(anchors - first, axis=1) - np.linalg.norm(anchors - second, axis=1)) / max(half, 1.0)
     return np.clip(np.nan_to_num(votes), -1.0, 1.0)
+
+
+def pointing_votes(view: ViewDetections, rows: np.ndarray, centre: dict[int, np.ndarray]) -> np.ndarray:
+    """(R,) per detection, in [-2, 2]: where its forearm points in the image, > 0 towards the second person (the
+    larger person number), < 0 towards the first; NaN where unknown.
+
+    A hand points away from its owner: seen from the wrist, the owner lies back along the forearm, the direction
+    middle MCP -> wrist in the image. The vote is cos(angle between that direction and the direction from the
+    wrist to the second person's centre) minus the same for the first person's, in ideal normalised image
+    coordinates (no depth needed: a one-view hand's depth is the weak part of its size-placed anchors). A centre
+    behind the camera gives NaN.
+
+    rows: (R,) the detections' rows in `view`; centre: two persons -> (3,) world (mm), the median forearm anchor of
+    their stereo hands."""
+    first, second = (centre[p] for p in sorted(centre))
+    ideal = view.normalized[rows]  # (R, 21, 2)
+    wrist = ideal[:, 0]
+    back = wrist - ideal[:, 9]  # (R, 2)
+    cos = []
+    for point in (first, second):
+        here = view.camera.to_camera(np.asarray(point, dtype=np.float64)[None])[0]
+        towards = (here[:2] / here[2] if here[2] > 0 else np.full(2, np.nan))[None] - wrist  # (R, 2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos.append(np.sum(back * towards, axis=1)
+                       / (np.linalg.norm(back, axis=1) * np.linalg.norm(towards, axis=1)))
+    return cos[1] - cos[0]
+
+
+def pointing_vote(view: ViewDetections, rows: np.ndarray, centre: dict[int, np.ndarray]) -> float:
+    """The mean of :func:`pointing_votes` over a hand's detections (0 where none is known)."""
+    votes = pointing_votes(view, rows, centre)
+    votes = votes[np.isfinite(votes)]
+    return float(votes.mean()) if votes.size else 0.0
 
 
 def split_person_changes(hands: list[OneViewHand], centre: dict[int, np.ndarray], min_evidence: float,
