@@ -130,6 +130,7 @@ from hands3d.association.one_view import (
     label_side,
     one_view_hands,
     one_view_side,
+    person_centres,
     pointing_vote,
     same_hands,
 )
@@ -197,9 +198,8 @@ def _pointed_persons(hands: list[OneViewHand], views: list[ViewDetections], ster
     hands) when it points there by at least ``one_view_pointing_pin``, or its own person when it points there by at
     least ``one_view_pointing_keep``; -1 (free) otherwise."""
     pinned = np.full(len(hands), -1)
-    centre = {p: np.median(np.concatenate(mine), axis=0) for p in (0, 1)
-              if (mine := [a for a, q in zip(stereo_anchors, persons) if q == p and len(a)])}
-    if len(centre) < 2:
+    centre = person_centres(stereo_anchors, persons)
+    if len(centre) != 2:
         return pinned
     for k, h in enumerate(hands):
         vote = pointing_vote(views[h.view], h.rows, centre)

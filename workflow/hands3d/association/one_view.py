@@ -204,8 +204,7 @@ def one_view_hands(views: list[ViewDetections], used: list[np.ndarray], groups: 
     for h in hands:
         view = views[h.view]
         h.wrists, h.anchors = estimate_positions(view, h.rows, view.world[h.rows] * 1000.0, scale, params.forearm_mm)
-    centre = {p: np.median(np.concatenate([a for a, q in zip(stereo_anchors, persons) if q == p and len(a)]), axis=0)
-              for p in set(persons) if any(len(a) for a, q in zip(stereo_anchors, persons) if q == p)}
+    centre = person_centres(stereo_anchors, persons)
     if len(centre) == 2 and params.one_view_person_change_evidence > 0:
         hands = split_person_changes(hands, centre, params.one_view_person_change_evidence,
                                      params.one_view_min_frames)
@@ -277,6 +276,13 @@ def pointing_vote(view: ViewDetections, rows: np.ndarray, centre: dict[int, np.n
     votes = pointing_votes(view, rows, centre)
     votes = votes[np.isfinite(votes)]
     return float(votes.mean()) if votes.size else 0.0
+
+
+def person_centres(anchors: Sequence[np.ndarray], persons: Sequence[int]) -> dict[int, np.ndarray]:
+    """Person -> (3,) the median of the forearm anchors (F_h, 3) of that person's hands (persons without anchors
+    left out)."""
+    return {p: np.median(np.concatenate(mine), axis=0) for p in sorted(set(persons))
+            if (mine := [a for a, q in zip(anchors, persons) if q == p and len(a)])}
 
 
 def split_person_changes(hands: list[OneViewHand], centre: dict[int, np.ndarray], min_evidence: float,
