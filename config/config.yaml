@@ -223,10 +223,11 @@ association:
                                  # hands) in turn, the nearer person wins; false: one size for everyone
   one_view_person_change_evidence: 5.0    # a one-view hand whose size-placed forearm anchors vote this many frames
                                           # for one person, then as many for the other, is cut there (0: never)
-  one_view_pointing_keep: 0.5    # a one-view hand whose forearm points, in its image, towards its own person's
-                                 # stereo hands by this much (cos to them minus cos to the partner's, in [-2, 2])
-                                 # keeps that person when all hands' persons are decided together (null: never)
-  one_view_pointing_pin: 1.0    # ... by this much towards either person: it is that person's (null: never)
+  one_view_pointing_keep: null    # a one-view hand whose forearm points, in its image, towards its own person's
+                                  # stereo hands by this much (cos to them minus cos to the partner's, in [-2, 2])
+                                  # keeps that person when all hands' persons are decided together (null: never;
+                                  # 0.5 with pin 1.0 was tried: README, "Tries that did not land")
+  one_view_pointing_pin: null    # ... by this much towards either person: it is that person's (null: never)
   # person and side
   forearm_mm: 250.0    # wrist-to-anchor distance for the person of a hand
   side_evidence_scale: 0.15    # chirality giving a full vote for one frame

@@ -21,6 +21,8 @@ from fixtures import CAMERAS, associated, render_detections, scene, wobble
 PINHOLE = Camera("C", K=np.eye(3), dist=np.zeros(5), R=np.eye(3), T=np.zeros(3))
 #: the persons' centres: person 0 straight right of the image centre (x/z = 0.5), person 1 straight below (y/z = 0.5)
 CENTRE = {0: np.array([500.0, 0.0, 1000.0]), 1: np.array([0.0, 600.0, 1200.0])}
+#: the rule on (off by default: README, "Tries that did not land")
+POINTING = replace(AssociationParams(), one_view_pointing_keep=0.5, one_view_pointing_pin=1.0)
 
 
 def _view(angles_deg: np.ndarray) -> ViewDetections:
@@ -52,8 +54,7 @@ def test_a_hand_is_pinned_to_the_person_it_points_to_or_kept_with_its_own_when_i
     given = [1, 0, 1, 0, 0, 1]
     hands = [OneViewHand(0, np.array([k]), person=p) for k, p in enumerate(given)]
     stereo = [CENTRE[0][None], CENTRE[1][None]]  # one stereo hand per person, its anchors at the person's centre
-    params = AssociationParams()  # keep 0.5, pin 1.0
-    assert (params.one_view_pointing_keep, params.one_view_pointing_pin) == (0.5, 1.0)
+    params = POINTING  # keep 0.5, pin 1.0
     np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [0, 1], params), [0, 0, -1, -1, 1, 1])
     off = replace(params, one_view_pointing_keep=None, one_view_pointing_pin=None)
     np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [0, 1], off), [-1] * 6)
@@ -96,10 +97,9 @@ def test_a_one_view_hand_reaching_across_gets_its_owners_person_from_where_it_po
         assert (m.groupby("key")["hand_id"].nunique() == 1).all() and len(m[m["key"] == "1/Right"]) == 60
         return m.groupby("key")["person"].agg(lambda p: p.mode().iloc[0]), m
 
-    off = replace(AssociationParams(), one_view_pointing_pin=None, one_view_pointing_keep=None)
-    p, _ = persons(off)
+    p, _ = persons(AssociationParams())  # the default: off
     assert p["1/Right"] == p["0/Left"] != p["1/Left"]  # the failure: by its anchor, person 0's
-    p, m = persons(AssociationParams())
+    p, m = persons(POINTING)
     assert p["1/Right"] == p["1/Left"] != p["0/Left"]
     reaching = m[m["key"] == "1/Right"]
     assert (reaching["person"] == p["1/Left"]).all() and set(reaching["side"]) == {"Right"}

@@ -78,9 +78,10 @@ Method, per frame ``t``:
    ``persons_together``, once the one-view hands of step 8 are known, the persons of all hands, stereo and
    one-view, are decided again at once (:func:`hands3d.association.identity.persons_together`): of all splits into
    two persons, the one whose anchors spread least, with a price (``crowd_mm``) on every frame where a person
-   would hold three hands (or two confident ones of one side); a one-view hand whose forearm points in its image
-   at one person's stereo hands by ``one_view_pointing_pin``, or at its own person's by ``one_view_pointing_keep``,
-   is kept with that person (:func:`hands3d.association.one_view.pointing_vote`).
+   would hold three hands (or two confident ones of one side); with ``one_view_pointing_pin`` or
+   ``one_view_pointing_keep`` set (off by default), a one-view hand whose forearm points in its image at one
+   person's stereo hands by the pin, or at its own person's by the keep, is kept with that person
+   (:func:`hands3d.association.one_view.pointing_vote`).
 7. Views filled in (``fill_gate_px``, :mod:`hands3d.association.fill_views`): a frame where a hand holds one
    camera's detection and the other camera's detection of it lies free (its pair cost was above
    ``cross_view_gate_px``, or it was released) gets that detection when the pair costs at most ``fill_gate_px``
