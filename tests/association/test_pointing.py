@@ -62,6 +62,14 @@ def test_a_hand_is_pinned_to_the_person_it_points_to_or_kept_with_its_own_when_i
     np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [0, 0], params), [-1] * 6)
 
 
+@pytest.mark.parametrize("value", [0.0, 2.5])
+def test_a_pointing_threshold_outside_0_to_2_is_refused(value):
+    # 0 would pin every hand (a vote of 0 included), and no vote exceeds 2
+    for name in ("one_view_pointing_keep", "one_view_pointing_pin"):
+        with pytest.raises(ValueError, match=name):
+            replace(AssociationParams(), **{name: value})
+
+
 def test_a_pinned_hand_goes_with_its_person_whatever_its_anchors_say():
     rng = np.random.default_rng(0)
     anchors = [np.array([-530.0, 0, 1300]) + rng.normal(0, 30, (60, 3)),  # person 0's stereo hand

@@ -119,6 +119,9 @@ class AssociationParams(Settings, section="association"):
             raise ValueError(f"association: settings must not be negative: {bad}")
         if not 1 <= self.min_landmarks <= N_LANDMARKS:
             raise ValueError(f"association: min_landmarks must be in 1..{N_LANDMARKS}, got {self.min_landmarks}")
+        for name in ("one_view_pointing_keep", "one_view_pointing_pin"):
+            if getattr(self, name) is not None and not 0.0 < getattr(self, name) <= 2.0:
+                raise ValueError(f"association: {name} must be in (0, 2] or None, got {getattr(self, name)}")
         for name in ("position_smoothing", "velocity_smoothing", "velocity_decay", "merge_min_agreement",
                      "label_release_share"):
             if not 0.0 <= getattr(self, name) <= 1.0:
