@@ -199,6 +199,8 @@ def _pointed_persons(hands: list[OneViewHand], views: list[ViewDetections], ster
     hands) when it points there by at least ``one_view_pointing_pin``, or its own person when it points there by at
     least ``one_view_pointing_keep``; -1 (free) otherwise."""
     pinned = np.full(len(hands), -1)
+    if params.one_view_pointing_pin is None and params.one_view_pointing_keep is None:
+        return pinned  # off (the default): no votes to compute
     centre = person_centres(stereo_anchors, persons)
     if len(centre) != 2:
         return pinned
