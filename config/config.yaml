@@ -223,11 +223,19 @@ association:
                                  # hands) in turn, the nearer person wins; false: one size for everyone
   one_view_person_change_evidence: 5.0    # a one-view hand whose size-placed forearm anchors vote this many frames
                                           # for one person, then as many for the other, is cut there (0: never)
-  one_view_pointing_keep: null    # a one-view hand whose forearm points, in its image, towards its own person's
-                                  # stereo hands by this much (cos to them minus cos to the partner's, in [-2, 2])
-                                  # keeps that person when all hands' persons are decided together (null: never;
-                                  # 0.5 with pin 1.0 was tried: README, "Tries that did not land")
-  one_view_pointing_pin: null    # ... by this much towards either person: it is that person's (null: never)
+  one_view_sides_together: true    # two one-view hands of one person seen together in most of the shorter's
+                                   # frames, without a stereo hand of that person, get opposite sides, the
+                                   # weaker labels turned (false: each alone); only with trusted persons (below)
+  trusted_persons_min_separation_mm: 600.0    # the persons' stereo hands are trusted (for the sides together and
+                                              # the pointing pins) when each person has some and their median
+                                              # forearm anchors lie at least this far apart (nearer, they were one
+                                              # true person's on every development session: 144-591 mm apart,
+                                              # against 666-1072 mm where they were right)
+  one_view_pointing_keep: 0.5    # a one-view hand whose forearm points, in its image, towards its own person's
+                                 # stereo hands by this much (cos to them minus cos to the partner's, in [-2, 2])
+                                 # keeps that person when all hands' persons are decided together (null: never);
+                                 # only with trusted persons (above)
+  one_view_pointing_pin: 1.0    # ... by this much towards either person: it is that person's (null: never)
   # person and side
   forearm_mm: 250.0    # wrist-to-anchor distance for the person of a hand
   side_evidence_scale: 0.15    # chirality giving a full vote for one frame

@@ -21,8 +21,9 @@ from fixtures import CAMERAS, associated, render_detections, scene, wobble
 PINHOLE = Camera("C", K=np.eye(3), dist=np.zeros(5), R=np.eye(3), T=np.zeros(3))
 #: the persons' centres: person 0 straight right of the image centre (x/z = 0.5), person 1 straight below (y/z = 0.5)
 CENTRE = {0: np.array([500.0, 0.0, 1000.0]), 1: np.array([0.0, 600.0, 1200.0])}
-#: the rule on (off by default: README, "Tries that did not land")
+#: the rule on (the default: keep 0.5, pin 1.0), and off
 POINTING = replace(AssociationParams(), one_view_pointing_keep=0.5, one_view_pointing_pin=1.0)
+OFF = replace(AssociationParams(), one_view_pointing_keep=None, one_view_pointing_pin=None)
 
 
 def _view(angles_deg: np.ndarray) -> ViewDetections:
@@ -60,6 +61,12 @@ def test_a_hand_is_pinned_to_the_person_it_points_to_or_kept_with_its_own_when_i
     np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [0, 1], off), [-1] * 6)
     # one person without stereo hands: no centre to point to
     np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [0, 0], params), [-1] * 6)
+    # the persons' centres 806 mm apart: pins at 800 mm, none at 810 mm (nearer, the stereo hands' persons were one
+    # true person's on every development session)
+    near = replace(params, trusted_persons_min_separation_mm=810.0)
+    np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [0, 1], near), [-1] * 6)
+    far = replace(params, trusted_persons_min_separation_mm=800.0)
+    np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [0, 1], far), [0, 0, -1, -1, 1, 1])
 
 
 @pytest.mark.parametrize("value", [0.0, 2.5])
@@ -105,8 +112,9 @@ def test_a_one_view_hand_reaching_across_gets_its_owners_person_from_where_it_po
         assert (m.groupby("key")["hand_id"].nunique() == 1).all() and len(m[m["key"] == "1/Right"]) == 60
         return m.groupby("key")["person"].agg(lambda p: p.mode().iloc[0]), m
 
-    p, _ = persons(AssociationParams())  # the default: off
+    p, _ = persons(OFF)
     assert p["1/Right"] == p["0/Left"] != p["1/Left"]  # the failure: by its anchor, person 0's
+    assert AssociationParams() == POINTING  # the default
     p, m = persons(POINTING)
     assert p["1/Right"] == p["1/Left"] != p["0/Left"]
     reaching = m[m["key"] == "1/Right"]

@@ -181,8 +181,10 @@ properties:
       one_view_label_agreement: {type: [number, "null"], minimum: 0.5, maximum: 1, default: 0.9}
       one_view_person_sizes: {type: boolean, default: true}
       one_view_person_change_evidence: {type: number, minimum: 0, default: 5.0}
-      one_view_pointing_keep: {type: [number, "null"], exclusiveMinimum: 0, maximum: 2, default: null}
-      one_view_pointing_pin: {type: [number, "null"], exclusiveMinimum: 0, maximum: 2, default: null}
+      one_view_sides_together: {type: boolean, default: true}
+      trusted_persons_min_separation_mm: {type: number, minimum: 0, default: 600.0}
+      one_view_pointing_keep: {type: [number, "null"], exclusiveMinimum: 0, maximum: 2, default: 0.5}
+      one_view_pointing_pin: {type: [number, "null"], exclusiveMinimum: 0, maximum: 2, default: 1.0}
       forearm_mm: {type: number, minimum: 0, default: 250.0}
       side_evidence_scale: {type: number, exclusiveMinimum: 0, default: 0.15}
       side_label_weight: {type: number, minimum: 0, default: 0.5}

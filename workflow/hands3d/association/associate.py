@@ -78,10 +78,10 @@ Method, per frame ``t``:
    ``persons_together``, once the one-view hands of step 8 are known, the persons of all hands, stereo and
    one-view, are decided again at once (:func:`hands3d.association.identity.persons_together`): of all splits into
    two persons, the one whose anchors spread least, with a price (``crowd_mm``) on every frame where a person
-   would hold three hands (or two confident ones of one side); with ``one_view_pointing_pin`` or
-   ``one_view_pointing_keep`` set (off by default), a one-view hand whose forearm points in its image at one
-   person's stereo hands by the pin, or at its own person's by the keep, is kept with that person
-   (:func:`hands3d.association.one_view.pointing_vote`).
+   would hold three hands (or two confident ones of one side); a one-view hand whose forearm points in its image
+   at one person's stereo hands by ``one_view_pointing_pin``, or at its own person's by ``one_view_pointing_keep``,
+   is kept with that person (:func:`hands3d.association.one_view.pointing_vote`), when the persons' stereo hands
+   are trusted (their centres at least ``trusted_persons_min_separation_mm`` apart).
 7. Views filled in (``fill_gate_px``, :mod:`hands3d.association.fill_views`): a frame where a hand holds one
    camera's detection and the other camera's detection of it lies free (its pair cost was above
    ``cross_view_gate_px``, or it was released) gets that detection when the pair costs at most ``fill_gate_px``
@@ -93,7 +93,9 @@ Method, per frame ``t``:
 8. Hands seen by one camera only (``one_view_tracks``, :mod:`hands3d.association.one_view`): the detections
    no track took, linked per camera over time; a tracklet of ``one_view_min_frames`` or more is a hand of its
    own (cut where it moves from one person to the other), its person from its size-estimated forearm anchor (with
-   each person's hand size in turn), its side the other one of its person's stereo hand.
+   each person's hand size in turn), its side the other one of its person's stereo hand, else its labels; with
+   ``one_view_sides_together`` and trusted persons (``trusted_persons_min_separation_mm``), two one-view hands of one
+   person seen together, where that person has no stereo hand, get opposite sides (the weaker labels turn).
 9. One hand per person and side (``same_hand_max_overlap``, :func:`hands3d.association.tracks.same_stereo_hands`):
    once the persons are decided, two stereo hands of the same person and side sharing at most that share of their
    triangulated frames are one hand, cut where the tracker lost it and too far apart for the stitch; where the two
@@ -130,10 +132,10 @@ from hands3d.association.one_view import (
     hands_paired_in_stereo,
     label_side,
     one_view_hands,
-    one_view_side,
-    person_centres,
+    one_view_sides,
     pointing_vote,
     same_hands,
+    trusted_centres,
 )
 from hands3d.association.pairing import StereoCandidates, stereo_candidates
 from hands3d.association.params import AssociationParams
@@ -187,8 +189,8 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     for h, p in zip(hands, new[len(groups):]):
         h.person = p
     persons = new[:len(groups)]
-    for h in hands:
-        h.side = one_view_side(h, views[h.view], groups, persons, sides, scores, params)
+    for h, side in zip(hands, one_view_sides(hands, views, groups, persons, sides, scores, params)):
+        h.side = side
     return persons
 
 
@@ -197,12 +199,15 @@ def _pointed_persons(hands: list[OneViewHand], views: list[ViewDetections], ster
     """(len(hands),) int per one-view hand: the person its forearm points to in its image
     (:func:`hands3d.association.one_view.pointing_vote` against the median forearm anchors of each person's stereo
     hands) when it points there by at least ``one_view_pointing_pin``, or its own person when it points there by at
-    least ``one_view_pointing_keep``; -1 (free) otherwise."""
+    least ``one_view_pointing_keep``; -1 (free) otherwise, and for every hand when the stereo hands' persons are
+    not trusted (:func:`hands3d.association.one_view.trusted_centres`: nearer than
+    ``trusted_persons_min_separation_mm``, both centres lie near one true person's hands, and the votes would point
+    at the wrong person)."""
     pinned = np.full(len(hands), -1)
     if params.one_view_pointing_pin is None and params.one_view_pointing_keep is None:
-        return pinned  # off (the default): no votes to compute
-    centre = person_centres(stereo_anchors, persons)
-    if len(centre) != 2:
+        return pinned  # off: no votes to compute
+    centre = trusted_centres(stereo_anchors, persons, params.trusted_persons_min_separation_mm)
+    if not centre:
         return pinned
     for k, h in enumerate(hands):
         vote = pointing_vote(views[h.view], h.rows, centre)

@@ -24,7 +24,8 @@ children's and adults' hands differ by half, and one size for everyone puts a ch
 :func:`hands3d.association.identity.persons_together`, and the sides again; optionally, a hand whose forearm
 points in its image clearly at one person, :func:`pointing_vote`, stays with that person there). Its side: if that
 person has a stereo hand over most of its frames and that hand's side is confident, the other side (one person,
-one left and one right hand); otherwise MediaPipe's labels, weighted by their scores.
+one left and one right hand); otherwise MediaPipe's labels, weighted by their scores, with two one-view hands of one
+person seen together given opposite sides (:func:`one_view_sides`).
 """
 
 from __future__ import annotations
@@ -226,8 +227,8 @@ def one_view_hands(views: list[ViewDetections], used: list[np.ndarray], groups: 
         wrists = [w[np.isfinite(w).all(axis=1)] for w in (h.wrists for h in hands)]
         for h, p in zip(hands, split_persons(finite, wrists, cameras)):
             h.person = p
-    for h in hands:
-        h.side = one_view_side(h, views[h.view], groups, persons, sides, side_scores, params)
+    for h, side in zip(hands, one_view_sides(hands, views, groups, persons, sides, side_scores, params)):
+        h.side = side
     log.info("association: %d hands seen by one camera only (%s)", len(hands),
              ", ".join(f"{cameras[h.view].name} {h.rows.size} frames, person {h.person} {h.side}" for h in hands))
     return hands
@@ -285,6 +286,23 @@ def person_centres(anchors: Sequence[np.ndarray], persons: Sequence[int]) -> dic
             if (mine := [a for a, q in zip(anchors, persons) if q == p and len(a)])}
 
 
+def trusted_centres(anchors: Sequence[np.ndarray], persons: Sequence[int], min_separation_mm: float
+                    ) -> dict[int, np.ndarray]:
+    """:func:`person_centres` of the stereo hands (`anchors` (F_h, 3) per hand) when both persons have some and
+    their centres lie at least `min_separation_mm` apart, else {} (the persons are not trusted: on every development
+    session where the centres lay nearer, 144-591 mm against 666-1072 mm, both lay near one true person's hands)."""
+    centre = person_centres(anchors, persons)
+    if len(centre) != 2:
+        return {}
+    first, second = (centre[p] for p in sorted(centre))
+    separation = float(np.linalg.norm(second - first))
+    if separation < min_separation_mm:
+        log.info("association: the persons' stereo hands lie %.0f mm apart (< %.0f mm): persons not trusted",
+                 separation, min_separation_mm)
+        return {}
+    return centre
+
+
 def split_person_changes(hands: list[OneViewHand], centre: dict[int, np.ndarray], min_evidence: float,
                          min_frames: int) -> list[OneViewHand]:
     """One-view hands cut where their detections move for good from near one person to near the other.
@@ -328,9 +346,10 @@ def label_side(view: ViewDetections, rows: np.ndarray, min_agreement: float | No
     return 1.0 if right >= min_agreement else -1.0 if 1.0 - right >= min_agreement else 0.0
 
 
-def one_view_side(hand: OneViewHand, view: ViewDetections, groups: list[list[Track]], persons: list[int],
-                  sides: list[str], side_scores: list[float], params: AssociationParams) -> str:
-    """The other side of the person's confident stereo hand over most of its frames, else MediaPipe's labels."""
+def stereo_side(hand: OneViewHand, view: ViewDetections, groups: list[list[Track]], persons: list[int],
+                sides: list[str], side_scores: list[float], params: AssociationParams) -> int:
+    """+1 (right) / -1 (left) when the hand's person has a confident stereo hand of the other side over more than
+    half of its frames (and none of that side over more than half), else 0."""
     frames = view.frame[hand.rows]
     covered = {"Left": np.zeros(frames.size, bool), "Right": np.zeros(frames.size, bool)}
     for group, person, side, score in zip(groups, persons, sides, side_scores):
@@ -339,11 +358,80 @@ def one_view_side(hand: OneViewHand, view: ViewDetections, groups: list[list[Tra
         covered[side] |= np.isin(frames, hand_frames(group))
     share = {side: float(c.mean()) for side, c in covered.items()}
     if share["Left"] > 0.5 and share["Right"] <= 0.5:
-        return "Right"
+        return 1
     if share["Right"] > 0.5 and share["Left"] <= 0.5:
-        return "Left"
-    vote = float(np.sum(view.label[hand.rows] * view.score[hand.rows]))
-    return "Right" if vote >= 0 else "Left"
+        return -1
+    return 0
+
+
+def label_vote(view: ViewDetections, rows: np.ndarray) -> float:
+    """The score-weighted sum of the MediaPipe labels of a hand's detections (`rows` of `view`): > 0 right."""
+    return float(np.sum(view.label[rows] * view.score[rows]))
+
+
+#: one-view hands of one person above which :func:`one_view_sides` decides their sides one at a time
+MAX_JOINT_SIDES = 12
+
+
+def one_view_sides(hands: list[OneViewHand], views: list[ViewDetections], groups: list[list[Track]],
+                   persons: list[int], sides: list[str], side_scores: list[float], params: AssociationParams
+                   ) -> list[str]:
+    """The sides of all one-view hands, decided per person together.
+
+    Each hand alone: the other side of its person's confident stereo hand over most of its frames
+    (:func:`stereo_side`, kept as decided), else the side of its labels' score-weighted vote (:func:`label_vote`).
+    Two one-view hands of one person seen together in more than half of the shorter one's frames, in most of which
+    that person has no stereo hand, are that person's two hands (one person, one left and one right hand): they get
+    opposite sides. (With a stereo hand there too, the person would hold three hands: some person is wrong, and the
+    sides are left to each hand.) Of the person's assignments of sides, the one that breaks fewest such pairs, then
+    contradicts the least label evidence (the sum of |vote| of the hands given the side against their vote); ties
+    keep each hand's own side. Only when the persons are trusted (:func:`trusted_centres` with
+    ``trusted_persons_min_separation_mm``; on development seeds, hands put with the wrong person turned right sides
+    wrong); with more than :data:`MAX_JOINT_SIDES` free hands in one person, or ``one_view_sides_together`` off, each
+    hand alone.
+    """
+    forced = np.array([stereo_side(h, views[h.view], groups, persons, sides, side_scores, params) for h in hands])
+    vote = np.array([label_vote(views[h.view], h.rows) for h in hands])
+    alone = np.where(forced != 0, forced, np.where(vote >= 0, 1, -1))
+    out = alone.copy()
+    stereo_anchors, _ = forearm_anchors(groups, params)
+    if params.one_view_sides_together and trusted_centres(stereo_anchors, persons,
+                                                          params.trusted_persons_min_separation_mm):
+        frames = [views[h.view].frame[h.rows] for h in hands]
+        for person in sorted({h.person for h in hands}):
+            stereo = np.unique(np.concatenate([hand_frames(g) for g, p in zip(groups, persons) if p == person]
+                                              + [np.zeros(0, np.int64)]))
+            free = [k for k, h in enumerate(hands) if h.person == person and forced[k] == 0]
+            mine = [k for k, h in enumerate(hands) if h.person == person]
+            if not free or len(free) > MAX_JOINT_SIDES:
+                continue
+            together = {(i, j): np.intersect1d(frames[i], frames[j]) for a, i in enumerate(mine) for j in mine[a + 1:]}
+            pairs = [(i, j) for (i, j), shared in together.items()
+                     if shared.size > 0.5 * min(frames[i].size, frames[j].size)
+                     and np.isin(shared, stereo).mean() <= 0.5]
+            if not pairs:
+                continue
+            codes = np.arange(2 ** len(free))
+            choice = np.where((codes[:, None] >> np.arange(len(free))[None]) & 1, 1, -1)  # (S, m) sides of `free`
+            side = np.tile(alone, (codes.size, 1))  # (S, H)
+            side[:, free] = choice
+            broken = sum((side[:, i] == side[:, j]).astype(np.int64) for i, j in pairs)  # (S,)
+            against = np.sum(np.abs(vote[free])[None] * (choice * np.sign(vote[free])[None] < 0), axis=1)
+            moved = np.sum(choice != alone[free][None], axis=1)
+            best = np.lexsort((moved, against, broken))[0]
+            out[free] = choice[best]
+        changed = np.flatnonzero(out != alone)
+        if changed.size:
+            log.info("association: one-view hands seen together with another of their person given the other side: "
+                     "%s", [(cameras_frames(views[hands[k].view], hands[k].rows), "Right" if out[k] > 0 else "Left")
+                            for k in changed])
+    return ["Right" if s > 0 else "Left" for s in out]
+
+
+def cameras_frames(view: ViewDetections, rows: np.ndarray) -> str:
+    """'FC1 frames 117-145' for a hand's detections (`rows` of `view`), for the log."""
+    frames = view.frame[rows]
+    return f"{view.camera.name} frames {int(frames.min())}-{int(frames.max())}" if frames.size else view.camera.name
 
 
 def same_hands(hands: list[OneViewHand], views: list[ViewDetections], groups: list[list[Track]], persons: list[int],

@@ -89,11 +89,18 @@ class AssociationParams(Settings, section="association"):
     one_view_person_sizes: bool = True  # a one-view hand's person: placed with each person's hand size in turn
     one_view_person_change_evidence: float = 5.0  # a one-view hand whose size-placed anchors vote this many frames
     # for one person, then as many for the other, is cut there (0: never)
-    one_view_pointing_keep: float | None = None  # a one-view hand whose forearm points in its image towards its
+    one_view_sides_together: bool = True  # two one-view hands of one person seen together in most of the shorter's
+    # frames, without a stereo hand of that person, get opposite sides, the one with the weaker labels turned (false:
+    # each hand's side alone); only with trusted persons (trusted_persons_min_separation_mm)
+    trusted_persons_min_separation_mm: float = 600.0  # the persons' stereo hands are trusted (for the one-view sides
+    # together and the pointing pins) when each person has some and their median forearm anchors lie at least this
+    # far apart (nearer, they were one true person's on every development session: 144-591 mm apart, against
+    # 666-1072 mm where they were right)
+    one_view_pointing_keep: float | None = 0.5  # a one-view hand whose forearm points in its image towards its
     # own person's stereo hands by this much (pointing vote, in [-2, 2]) keeps that person when all hands' persons
-    # are decided together (None: never; 0.5 was tried, README "Tries that did not land")
-    one_view_pointing_pin: float | None = None  # ... by this much towards either person: it is that person's (None:
-    # never; 1.0 was tried)
+    # are decided together (None: never); only with trusted persons
+    one_view_pointing_pin: float | None = 1.0  # ... by this much towards either person: it is that person's (None:
+    # never)
     # person and side
     forearm_mm: float = 250.0  # wrist-to-anchor distance for the person of a hand
     side_evidence_scale: float = 0.15  # chirality giving a full vote for one frame
