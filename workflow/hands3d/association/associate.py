@@ -133,6 +133,7 @@ from hands3d.association.one_view import (
     label_side,
     one_view_hands,
     one_view_sides,
+    person_centres,
     pointing_vote,
     same_hands,
     trusted_centres,
@@ -208,6 +209,9 @@ def _pointed_persons(hands: list[OneViewHand], views: list[ViewDetections], ster
         return pinned  # off: no votes to compute
     centre = trusted_centres(stereo_anchors, persons, params.trusted_persons_min_separation_mm)
     if not centre:
+        if len(person_centres(stereo_anchors, persons)) == 2:
+            log.info("association: no one-view hand pinned by where it points: the persons' stereo hands lie nearer "
+                     "than %.0f mm, not trusted", params.trusted_persons_min_separation_mm)
         return pinned
     for k, h in enumerate(hands):
         vote = pointing_vote(views[h.view], h.rows, centre)

@@ -297,8 +297,8 @@ def trusted_centres(anchors: Sequence[np.ndarray], persons: Sequence[int], min_s
     first, second = (centre[p] for p in sorted(centre))
     separation = float(np.linalg.norm(second - first))
     if separation < min_separation_mm:
-        log.info("association: the persons' stereo hands lie %.0f mm apart (< %.0f mm): persons not trusted",
-                 separation, min_separation_mm)
+        log.debug("association: the persons' stereo hands lie %.0f mm apart (< %.0f mm): persons not trusted",
+                  separation, min_separation_mm)
         return {}
     return centre
 
@@ -390,12 +390,13 @@ def one_view_sides(hands: list[OneViewHand], views: list[ViewDetections], groups
     wrong); with more than :data:`MAX_JOINT_SIDES` free hands in one person, or ``one_view_sides_together`` off, each
     hand alone.
     """
+    if not hands:
+        return []
     forced = np.array([stereo_side(h, views[h.view], groups, persons, sides, side_scores, params) for h in hands])
     vote = np.array([label_vote(views[h.view], h.rows) for h in hands])
     alone = np.where(forced != 0, forced, np.where(vote >= 0, 1, -1))
     out = alone.copy()
-    stereo_anchors, _ = forearm_anchors(groups, params)
-    if params.one_view_sides_together and trusted_centres(stereo_anchors, persons,
+    if params.one_view_sides_together and trusted_centres(forearm_anchors(groups, params)[0], persons,
                                                           params.trusted_persons_min_separation_mm):
         frames = [views[h.view].frame[h.rows] for h in hands]
         for person in sorted({h.person for h in hands}):
