@@ -21,8 +21,9 @@ stereo hands (here the person whose stereo hands' forearm anchors are nearest to
 ``one_view_person_sizes``, the hand is placed with each person's own hand size in turn, :func:`place_by_person`:
 children's and adults' hands differ by half, and one size for everyone puts a child's hand twice as far; with
 ``persons_together`` the association then decides the persons of all hands at once,
-:func:`hands3d.association.identity.persons_together`, and the sides again; optionally, a hand whose forearm
-points in its image clearly at one person, :func:`pointing_vote`, stays with that person there). Its side: if that
+:func:`hands3d.association.identity.persons_together`, and the sides again; a hand whose forearm points in
+its image clearly at one person, :func:`pointing_vote`, stays with that person there, when the persons' stereo hands
+are trusted, :func:`trusted_centres`). Its side: if that
 person has a stereo hand over most of its frames and that hand's side is confident, the other side (one person,
 one left and one right hand); otherwise MediaPipe's labels, weighted by their scores, with two one-view hands of one
 person seen together given opposite sides (:func:`one_view_sides`).
