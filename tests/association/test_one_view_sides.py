@@ -10,6 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from hands3d.association.identity import forearm_anchors
 from hands3d.association.one_view import OneViewHand, one_view_sides
 from hands3d.association.params import AssociationParams
 from hands3d.association.tracks import Track
@@ -57,8 +58,9 @@ PERSONS = ([_stereo(-450.0, range(0, 10)), _stereo(450.0, range(0, 10))], [0, 1]
 def _sides(hands, persons, groups, group_persons, group_sides, group_scores, params=PARAMS):
     views, rows = _views(hands)
     one_view = [OneViewHand(v, r, person=p) for (v, *_), r, p in zip(hands, rows, persons)]
+    anchors, _ = forearm_anchors(list(groups), params)
     return one_view_sides(one_view, views, list(groups), list(group_persons), list(group_sides),
-                          list(group_scores), params)
+                          list(group_scores), anchors, params)
 
 
 def test_two_hands_of_one_person_seen_together_get_opposite_sides_the_weaker_labels_turned():

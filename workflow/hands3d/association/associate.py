@@ -134,9 +134,9 @@ from hands3d.association.one_view import (
     one_view_hands,
     one_view_sides,
     person_centres,
+    persons_apart,
     pointing_vote,
     same_hands,
-    trusted_centres,
 )
 from hands3d.association.pairing import StereoCandidates, stereo_candidates
 from hands3d.association.params import AssociationParams
@@ -171,6 +171,7 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     if len(groups) + len(hands) < 2:
         return persons
     anchors, wrists = forearm_anchors(groups, params)
+    stereo_anchors = list(anchors)
     anchors += [h.anchors[np.isfinite(h.anchors).all(axis=1)] for h in hands]
     wrists += [h.wrists[np.isfinite(h.wrists).all(axis=1)] for h in hands]
     frames = [hand_frames(g) for g in groups] + [views[h.view].frame[h.rows] for h in hands]
@@ -181,7 +182,7 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     confident = np.array([np.sign(s) if abs(s) >= params.side_min_evidence else 0.0 for s in scores]
                          + [label_side(views[h.view], h.rows, params.one_view_label_agreement) for h in hands])
     initial = persons + [h.person for h in hands]
-    pinned = np.r_[np.full(len(groups), -1), _pointed_persons(hands, views, anchors[:len(groups)], persons, params)]
+    pinned = np.r_[np.full(len(groups), -1), _pointed_persons(hands, views, stereo_anchors, persons, params)]
     new = persons_together(anchors, presence, confident, wrists, cameras, initial, params.crowd_mm,
                            np.r_[np.ones(len(groups), bool), np.zeros(len(hands), bool)], params.max_person_span_mm,
                            pinned.astype(int))
@@ -190,7 +191,7 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     for h, p in zip(hands, new[len(groups):]):
         h.person = p
     persons = new[:len(groups)]
-    for h, side in zip(hands, one_view_sides(hands, views, groups, persons, sides, scores, params)):
+    for h, side in zip(hands, one_view_sides(hands, views, groups, persons, sides, scores, stereo_anchors, params)):
         h.side = side
     return persons
 
@@ -201,17 +202,18 @@ def _pointed_persons(hands: list[OneViewHand], views: list[ViewDetections], ster
     (:func:`hands3d.association.one_view.pointing_vote` against the median forearm anchors of each person's stereo
     hands) when it points there by at least ``one_view_pointing_pin``, or its own person when it points there by at
     least ``one_view_pointing_keep``; -1 (free) otherwise, and for every hand when the stereo hands' persons are
-    not trusted (:func:`hands3d.association.one_view.trusted_centres`: nearer than
+    not trusted (:func:`hands3d.association.one_view.persons_apart`: nearer than
     ``trusted_persons_min_separation_mm``, both centres lie near one true person's hands, and the votes would point
     at the wrong person)."""
     pinned = np.full(len(hands), -1)
     if params.one_view_pointing_pin is None and params.one_view_pointing_keep is None:
         return pinned  # off: no votes to compute
-    centre = trusted_centres(stereo_anchors, persons, params.trusted_persons_min_separation_mm)
-    if not centre:
-        if len(person_centres(stereo_anchors, persons)) == 2:
-            log.info("association: no one-view hand pinned by where it points: the persons' stereo hands lie nearer "
-                     "than %.0f mm, not trusted", params.trusted_persons_min_separation_mm)
+    centre = person_centres(stereo_anchors, persons)
+    if len(centre) != 2:
+        return pinned
+    if not persons_apart(centre, params.trusted_persons_min_separation_mm):
+        log.info("association: no one-view hand pinned by where it points: the persons' stereo hands lie nearer "
+                 "than %.0f mm, not trusted", params.trusted_persons_min_separation_mm)
         return pinned
     for k, h in enumerate(hands):
         vote = pointing_vote(views[h.view], h.rows, centre)

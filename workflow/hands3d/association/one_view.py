@@ -23,7 +23,7 @@ children's and adults' hands differ by half, and one size for everyone puts a ch
 ``persons_together`` the association then decides the persons of all hands at once,
 :func:`hands3d.association.identity.persons_together`, and the sides again; a hand whose forearm points in
 its image clearly at one person, :func:`pointing_vote`, stays with that person there, when the persons' stereo hands
-are trusted, :func:`trusted_centres`). Its side: if that
+are trusted, :func:`persons_apart`). Its side: if that
 person has a stereo hand over most of its frames and that hand's side is confident, the other side (one person,
 one left and one right hand); otherwise MediaPipe's labels, weighted by their scores, with two one-view hands of one
 person seen together given opposite sides (:func:`one_view_sides`).
@@ -228,7 +228,8 @@ def one_view_hands(views: list[ViewDetections], used: list[np.ndarray], groups: 
         wrists = [w[np.isfinite(w).all(axis=1)] for w in (h.wrists for h in hands)]
         for h, p in zip(hands, split_persons(finite, wrists, cameras)):
             h.person = p
-    for h, side in zip(hands, one_view_sides(hands, views, groups, persons, sides, side_scores, params)):
+    decided = one_view_sides(hands, views, groups, persons, sides, side_scores, stereo_anchors, params)
+    for h, side in zip(hands, decided):
         h.side = side
     log.info("association: %d hands seen by one camera only (%s)", len(hands),
              ", ".join(f"{cameras[h.view].name} {h.rows.size} frames, person {h.person} {h.side}" for h in hands))
@@ -287,21 +288,14 @@ def person_centres(anchors: Sequence[np.ndarray], persons: Sequence[int]) -> dic
             if (mine := [a for a, q in zip(anchors, persons) if q == p and len(a)])}
 
 
-def trusted_centres(anchors: Sequence[np.ndarray], persons: Sequence[int], min_separation_mm: float
-                    ) -> dict[int, np.ndarray]:
-    """:func:`person_centres` of the stereo hands (`anchors` (F_h, 3) per hand) when both persons have some and
-    their centres lie at least `min_separation_mm` apart, else {} (the persons are not trusted: on every development
-    session where the centres lay nearer, 144-591 mm against 666-1072 mm, both lay near one true person's hands)."""
-    centre = person_centres(anchors, persons)
+def persons_apart(centre: dict[int, np.ndarray], min_separation_mm: float) -> bool:
+    """Whether the persons' stereo hands are trusted: two persons' centres (:func:`person_centres` of their stereo
+    hands) lying at least `min_separation_mm` apart (on every development session where they lay nearer, 144-591 mm
+    against 666-1072 mm, both lay near one true person's hands)."""
     if len(centre) != 2:
-        return {}
+        return False
     first, second = (centre[p] for p in sorted(centre))
-    separation = float(np.linalg.norm(second - first))
-    if separation < min_separation_mm:
-        log.debug("association: the persons' stereo hands lie %.0f mm apart (< %.0f mm): persons not trusted",
-                  separation, min_separation_mm)
-        return {}
-    return centre
+    return bool(np.linalg.norm(second - first) >= min_separation_mm)
 
 
 def split_person_changes(hands: list[OneViewHand], centre: dict[int, np.ndarray], min_evidence: float,
@@ -375,9 +369,10 @@ MAX_JOINT_SIDES = 12
 
 
 def one_view_sides(hands: list[OneViewHand], views: list[ViewDetections], groups: list[list[Track]],
-                   persons: list[int], sides: list[str], side_scores: list[float], params: AssociationParams
-                   ) -> list[str]:
-    """The sides of all one-view hands, decided per person together.
+                   persons: list[int], sides: list[str], side_scores: list[float], stereo_anchors: Sequence[np.ndarray],
+                   params: AssociationParams) -> list[str]:
+    """The sides of all one-view hands, decided per person together; stereo_anchors: per stereo hand (group) its
+    forearm anchors (F_h, 3) (:func:`hands3d.association.identity.forearm_anchors`).
 
     Each hand alone: the other side of its person's confident stereo hand over most of its frames
     (:func:`stereo_side`, kept as decided), else the side of its labels' score-weighted vote (:func:`label_vote`).
@@ -386,7 +381,7 @@ def one_view_sides(hands: list[OneViewHand], views: list[ViewDetections], groups
     opposite sides. (With a stereo hand there too, the person would hold three hands: some person is wrong, and the
     sides are left to each hand.) Of the person's assignments of sides, the one that breaks fewest such pairs, then
     contradicts the least label evidence (the sum of |vote| of the hands given the side against their vote); ties
-    keep each hand's own side. Only when the persons are trusted (:func:`trusted_centres` with
+    keep each hand's own side. Only when the persons are trusted (:func:`persons_apart` with
     ``trusted_persons_min_separation_mm``; on development seeds, hands put with the wrong person turned right sides
     wrong); with more than :data:`MAX_JOINT_SIDES` free hands in one person, or ``one_view_sides_together`` off, each
     hand alone.
@@ -397,8 +392,8 @@ def one_view_sides(hands: list[OneViewHand], views: list[ViewDetections], groups
     vote = np.array([label_vote(views[h.view], h.rows) for h in hands])
     alone = np.where(forced != 0, forced, np.where(vote >= 0, 1, -1))
     out = alone.copy()
-    if params.one_view_sides_together and trusted_centres(forearm_anchors(groups, params)[0], persons,
-                                                          params.trusted_persons_min_separation_mm):
+    if params.one_view_sides_together and persons_apart(person_centres(stereo_anchors, persons),
+                                                        params.trusted_persons_min_separation_mm):
         frames = [views[h.view].frame[h.rows] for h in hands]
         for person in sorted({h.person for h in hands}):
             stereo = np.unique(np.concatenate([hand_frames(g) for g, p in zip(groups, persons) if p == person]
