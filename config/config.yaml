@@ -247,6 +247,9 @@ association:
                                       # labels only break ties; 1 cancels a full geometric vote)
   side_min_evidence: 3.0    # |side score| above which two tracklets are confidently of one side
   side_mismatch_mm: 40.0    # added to a hand-to-track distance whose side contradicts the track's
+  one_detection_per_view: true    # a hand holds at most one detection of a camera in a frame: where joined parts
+                                  # overlap, the one nearer its own detections of the neighbouring frames stays, the
+                                  # other is left free (false: the hand keeps both and the reconstruction takes one)
   side_change_evidence: 5.0    # a track whose 3D hands vote this many frames for one side, then as many for the
                                # other, has passed to another hand: it is cut there (0: never); twice as many for
                                # a part between two changes

@@ -195,6 +195,7 @@ properties:
       persons_together: {type: boolean, default: true}
       crowd_mm: {type: number, minimum: 0, default: 1000.0}
       max_person_span_mm: {type: [number, "null"], exclusiveMinimum: 0, default: 600.0}
+      one_detection_per_view: {type: boolean, default: true}
       side_change_evidence: {type: number, minimum: 0, default: 5.0}
     additionalProperties: false
   triangulation:

@@ -127,6 +127,7 @@ from hands3d.association.identity import (
     persons_together,
     side_score,
 )
+from hands3d.association.one_per_view import one_detection_per_view
 from hands3d.association.one_view import (
     OneViewHand,
     hands_paired_in_stereo,
@@ -389,9 +390,12 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
         records += _fill_again(groups, views, candidates, records, params)
     if not records:
         return empty_tracks()
-    obs = pd.DataFrame(records, columns=["frame", "view", "detection", "group"])
-    obs = obs.drop_duplicates(["frame", "view", "detection"]).sort_values(["frame", "view", "detection"],
-                                                                          kind="stable")
+    if params.one_detection_per_view:
+        obs = one_detection_per_view(records, views)
+    else:
+        obs = pd.DataFrame(records, columns=["frame", "view", "detection", "group"]).drop_duplicates(
+            ["frame", "view", "detection"])
+    obs = obs.sort_values(["frame", "view", "detection"], kind="stable")
     first_seen = obs.drop_duplicates("group")["group"].to_numpy()
     renumber = {int(g): k for k, g in enumerate(first_seen)}
     group = obs["group"].to_numpy()

@@ -117,6 +117,8 @@ class AssociationParams(Settings, section="association"):
     # (and no hand costs more for being far from its person: one misplaced hand does not decide)
     max_person_span_mm: float | None = 600.0  # two stereo hands whose forearm anchors are further apart are two
     # persons' (one person's: at most 565 mm on development seeds); None: no such limit
+    one_detection_per_view: bool = True  # a hand holds at most one detection of a camera in a frame: of two, the one
+    # nearer its own detections of the neighbouring frames (false: both)
     side_change_evidence: float = 5.0  # votes each side a track needs to be cut where it changes side (0: off)
 
     def __post_init__(self) -> None:
