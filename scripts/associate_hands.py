@@ -1,8 +1,9 @@
 """Snakemake adapter: associate detections across cameras and over time into hand tracks (by the bodies where
 the body stage found them)."""
 
+from hands3d.association.body_tracks import associate_with_bodies
 from hands3d.association.params import AssociationParams
-from hands3d.association.persons import BodyIdentityParams, associate_with_bodies
+from hands3d.association.persons import BodyIdentityParams
 from hands3d.io.session import load_session
 from hands3d.io.tables import read_table, write_table
 from hands3d.logs import log_to_file

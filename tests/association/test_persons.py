@@ -8,7 +8,8 @@ import pandas as pd
 import pytest
 
 from hands3d.association.associate import AssociationParams, associate
-from hands3d.association.persons import BodyIdentityParams, associate_with_bodies, body_persons
+from hands3d.association.body_tracks import associate_with_bodies
+from hands3d.association.persons import BodyIdentityParams, body_persons
 from hands3d.body_skeleton import MIRROR, N_BODY_LANDMARKS, WRISTS
 from hands3d.geometry.projection import project
 from hands3d.io.tables import conform, empty_table

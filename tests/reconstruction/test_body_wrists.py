@@ -11,7 +11,8 @@ import pandas as pd
 import pytest
 
 from hands3d.association.associate import AssociationParams
-from hands3d.association.persons import BodyIdentityParams, associate_with_bodies, persons_tables
+from hands3d.association.body_tracks import associate_with_bodies
+from hands3d.association.persons import BodyIdentityParams, persons_tables
 from hands3d.body_skeleton import MIRROR, N_BODY_LANDMARKS, WRISTS
 from hands3d.geometry.projection import project
 from hands3d.io.tables import check_schema, conform

@@ -81,3 +81,22 @@ def test_every_stage_fingerprint_covers_the_modules_its_script_imports():
             "hands3d.settings"} <= set(closure)
     assert "hands3d.detection.hands" not in closure and "hands3d.association.associate" not in closure
     assert code_fingerprint(script) == code_fingerprint(script)
+
+
+def test_the_persons_stage_depends_on_neither_the_hand_association_nor_the_reconstruction():
+    """The hand detection reads the persons (persons.parquet): a change to code the persons stage depends on reruns
+    identify_persons and every session's hand detection jobs (which read the palm pass back from palm_passes/ when
+    the persons come out the same). A change to the association or the reconstruction reruns from its own stage on."""
+    from pathlib import Path
+
+    from hands3d.provenance import imported_modules, module_closure
+
+    scripts = Path(__file__).resolve().parents[2] / "scripts"
+    persons = set(module_closure(imported_modules(scripts / "identify_persons.py")))
+    association = set(module_closure(imported_modules(scripts / "associate_hands.py")))
+    assert {"hands3d.association.persons", "hands3d.association.body_identity"} <= persons
+    assert {"hands3d.association.associate", "hands3d.association.one_per_view",
+            "hands3d.association.body_tracks"} <= association
+    assert not {m for m in persons if m.startswith("hands3d.reconstruction.")}
+    assert not (association - {"hands3d.association.persons", "hands3d.association.body_identity"}) & {
+        m for m in persons if m.startswith("hands3d.association.")}

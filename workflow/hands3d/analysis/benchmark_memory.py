@@ -145,8 +145,9 @@ def run_stage(stage: str, folder: Path) -> None:
     landmarks = {name: read_table(folder / f"{name}.parquet", "landmarks") for name in names}
     config = shipped_config()
     if stage == "associate_hands":
+        from hands3d.association.body_tracks import associate_with_bodies
         from hands3d.association.params import AssociationParams
-        from hands3d.association.persons import BodyIdentityParams, associate_with_bodies
+        from hands3d.association.persons import BodyIdentityParams
 
         bodies = {name: empty_table("bodies") for name in names}  # no bodies: the geometric association
         tracks = associate_with_bodies(landmarks, bodies, cameras, AssociationParams.from_dict(config["association"]),

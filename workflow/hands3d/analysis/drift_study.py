@@ -27,8 +27,9 @@ import pandas as pd
 
 from hands3d.analysis.comparison import finished_run
 from hands3d.analysis.run_cli import run_parser
+from hands3d.association.body_tracks import associate_with_bodies
 from hands3d.association.params import AssociationParams
-from hands3d.association.persons import BodyIdentityParams, associate_with_bodies
+from hands3d.association.persons import BodyIdentityParams
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import project, undistort_normalized
 from hands3d.geometry.refinement import rotation_exp

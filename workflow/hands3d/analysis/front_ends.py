@@ -26,7 +26,8 @@ import numpy as np
 import pandas as pd
 
 from hands3d.association.associate import AssociationParams, associate
-from hands3d.association.persons import BodyIdentityParams, associate_with_bodies
+from hands3d.association.body_tracks import associate_with_bodies
+from hands3d.association.persons import BodyIdentityParams
 from hands3d.detection.bodies import BodyParams, extract_bodies
 from hands3d.detection.body_hands import hands_with_bodies
 from hands3d.detection.hands import LandmarkParams, extract_landmarks

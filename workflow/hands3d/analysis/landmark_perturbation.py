@@ -24,8 +24,9 @@ import pandas as pd
 
 from hands3d.analysis.comparison import finished_run
 from hands3d.analysis.run_cli import run_parser
+from hands3d.association.body_tracks import associate_with_bodies
 from hands3d.association.params import AssociationParams
-from hands3d.association.persons import BodyIdentityParams, associate_with_bodies
+from hands3d.association.persons import BodyIdentityParams
 from hands3d.evaluation.metrics import EvaluationParams, evaluate
 from hands3d.evaluation.summary import session_summary
 from hands3d.geometry.camera import Camera

@@ -28,11 +28,11 @@ from typing import Sequence
 
 import numpy as np
 
-from hands3d.association.tracks import nanmedian_last
 from hands3d.body_skeleton import HIPS, MIRROR, N_BODY_LANDMARKS, NOSE, SHOULDERS, SIDE_JOINTS, TORSO
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import project
 from hands3d.geometry.triangulation import triangulate
+from hands3d.nanstats import nanmedian_last
 
 log = logging.getLogger(__name__)
 

@@ -18,6 +18,7 @@ from scipy.optimize import linear_sum_assignment
 from hands3d.association.views import ViewDetections
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import project
+from hands3d.nanstats import nanmedian_last
 from hands3d.reconstruction.mono import predict_landmarks
 
 log = logging.getLogger(__name__)
@@ -26,15 +27,6 @@ __all__ = ["Track", "assign", "stitch_tracks", "merge_overlapping", "nanmedian_l
            "triangulated_frames", "release_unverified", "release_contradicting_labels", "palms_from_hand"]
 
 _BIG = 1e9
-
-
-def nanmedian_last(x: np.ndarray) -> np.ndarray:
-    """Median over the last axis ignoring NaN (NaN where all are NaN); a fast np.nanmedian(x, axis=-1)."""
-    x = np.sort(x, axis=-1)  # NaN sorts last
-    n = np.sum(~np.isnan(x), axis=-1)
-    lo = np.take_along_axis(x, np.maximum((n - 1) // 2, 0)[..., None], axis=-1)[..., 0]
-    hi = np.take_along_axis(x, np.maximum(n // 2, 0)[..., None], axis=-1)[..., 0]
-    return np.where(n > 0, 0.5 * (lo + hi), np.nan)
 
 
 def assign(cost: np.ndarray, gate: np.ndarray | float) -> list[tuple[int, int]]:
