@@ -180,6 +180,12 @@ association:
   ghost_min_mixed_labels: 0.55    # ... and more than this fraction of whose pairs have views with differing
                                   # MediaPipe labels is a ghost of two one-view hands and dropped (null: the world
                                   # check alone, which also drops true hands; ghost_min_world_agreement null: never)
+  ghost_opposed_world_agreement: -0.25    # a hand whose pairs' world landmarks agree less than this (their bones
+                                          # point apart) ...
+  ghost_opposed_cost_ratio: 1.8    # ... and whose median pair error is at least this many times the session's is
+                                   # a ghost whatever its labels: two hands whose labels agree by chance (development
+                                   # seeds 9000-12029, association alone: 4 sessions changed, all better; null above:
+                                   # never)
   fill_gate_px: 25.0    # a hand-frame held by one view gets the other view's free detection when their pair costs
                         # at most this (px) and triangulates near the hand's 3D track (0: never), unless the
                         # two views look like two hands (two_hands_world_agreement; development seeds: hand-frames

@@ -193,9 +193,9 @@ def test_a_ghost_whose_views_disagree_in_world_landmarks_is_dropped():
         merged = truth.merge(associate(landmarks, CAMERAS, params), on=["frame", "camera", "detection"])
         return {k: set(merged.loc[merged["key"] == k, "hand_id"]) for k in hands}
 
-    formed = ids(replace(PARAMS, ghost_min_world_agreement=None))
-    assert formed["0/Right"] & formed["1/Left"]  # without the check the ghost is a hand
-    kept = ids(replace(PARAMS, ghost_min_world_agreement=0.35))
+    formed = ids(replace(PARAMS, ghost_min_world_agreement=None, ghost_opposed_world_agreement=None))
+    assert formed["0/Right"] & formed["1/Left"]  # without the checks the ghost is a hand
+    kept = ids(replace(PARAMS, ghost_min_world_agreement=0.35, ghost_opposed_world_agreement=None))
     assert not kept["0/Right"] & kept["1/Left"]  # A and B never share a hand ...
     assert len(kept["0/Right"]) == len(kept["1/Left"]) == 1  # ... each is a one-view hand of its own
     assert formed["0/Left"] == kept["0/Left"] and formed["1/Right"] == kept["1/Right"]  # the true hands stay
@@ -277,3 +277,57 @@ def test_a_pair_whose_views_look_like_two_hands_loses_to_the_true_pair():
     assert ghostly >= n // 2  # the failure: the cheaper ghost pair wins
     own, ghostly = shared(no_check)
     assert ghostly == 0 and own >= n - 5
+
+
+def _mislabelled_ghost(n: int = 60):
+    """Two true hands seen by both cameras; A (person 0's right, camera 1 only) and B (person 1's left, camera 2
+    only) placed so that their views triangulate into one plausible hand, B's fingers curled further (the pair
+    reprojects worse than the true hands' pairs); B's world landmarks are its own pose's, pointing back towards its
+    owner (the views' bones point apart), and camera 2 labels B Right, as camera 1 labels A."""
+    from fixtures import mediapipe_world
+
+    c1, c2 = CAMERAS[0].center, CAMERAS[1].center
+    path = np.array([0.0, 50.0, 1300.0]) + wobble(n, 11, amplitude=15.0)
+    ghost = {curl: np.array([hand_pose("Right", path[f], np.array([1.0, 0.0, 0.2]), curl) for f in range(n)])
+             for curl in (0.4, 0.7)}
+    hands = scene(n, seed=4)
+    hands = {"0/Left": hands["0/Left"], "1/Right": hands["1/Right"],
+             "0/Right": c1 + 1.12 * (ghost[0.4] - c1), "1/Left": c2 + 0.88 * (ghost[0.7] - c2)}
+    always = np.ones(n, dtype=bool)
+    landmarks, truth = render_detections(hands, seed=4, noise_px=2.0, world=True,
+                                         drop={("0/Right", 1): always, ("1/Left", 0): always})
+    table = landmarks[CAMERAS[1].name]
+    for _, row in truth[(truth["key"] == "1/Left") & (truth["camera"] == CAMERAS[1].name)].iterrows():
+        joints = hands["1/Left"][row["frame"]]
+        own_pose = hand_pose("Left", joints[0], np.array([-1.0, 0.0, -0.2]), 0.4)
+        own_pose += joints.mean(axis=0) - own_pose.mean(axis=0)
+        at = (table["frame"] == row["frame"]) & (table["detection"] == row["detection"])
+        table.loc[at, ["wx", "wy", "wz"]] = mediapipe_world(own_pose, CAMERAS[1])
+        table.loc[at, "handedness"] = "Right"
+    return hands, landmarks, truth
+
+
+def test_a_ghost_whose_labels_agree_by_chance_is_dropped_when_its_views_point_apart_and_reproject_worse():
+    hands, landmarks, truth = _mislabelled_ghost()
+    views, cand, labels = _truth_labels(landmarks, truth, list(hands))
+    keys = list(hands)
+    ghost = (labels[0][cand.row_a] == keys.index("0/Right")) & (labels[1][cand.row_b] == keys.index("1/Left"))
+    ghost &= np.isfinite(cand.cost)
+    true = (labels[0][cand.row_a] == labels[1][cand.row_b]) & np.isfinite(cand.cost)
+    assert ghost.sum() >= 50 and np.median(world_agreement(views, cand.row_a[ghost], cand.row_b[ghost])) < -0.25
+    assert (views[0].label[cand.row_a[ghost]] == views[1].label[cand.row_b[ghost]]).all()  # the labels agree
+    assert np.median(cand.cost[ghost]) > 3 * np.median(cand.cost[true])
+
+    def ids(params):
+        merged = truth.merge(associate(landmarks, CAMERAS, params), on=["frame", "camera", "detection"])
+        return {k: set(merged.loc[merged["key"] == k, "hand_id"]) for k in hands}
+
+    formed = ids(replace(PARAMS, ghost_opposed_world_agreement=None))
+    assert formed["0/Right"] & formed["1/Left"]  # the failure: the labels' rule keeps the ghost
+    kept = ids(PARAMS)
+    assert not kept["0/Right"] & kept["1/Left"]  # A and B never share a hand ...
+    assert len(kept["0/Right"]) == len(kept["1/Left"]) == 1  # ... each is a one-view hand of its own
+    assert formed["0/Left"] == kept["0/Left"] and formed["1/Right"] == kept["1/Right"]  # the true hands stay
+    # a pair reprojecting no worse than that many times the session's is not taken
+    lenient = ids(replace(PARAMS, ghost_opposed_cost_ratio=50.0))
+    assert lenient["0/Right"] & lenient["1/Left"]

@@ -166,6 +166,8 @@ properties:
       ghost_cost_ratio: {type: number, minimum: 0, default: 0.0}
       ghost_min_world_agreement: {type: [number, "null"], minimum: -1, maximum: 1, default: 0.4}
       ghost_min_mixed_labels: {type: [number, "null"], minimum: 0, maximum: 1, default: 0.55}
+      ghost_opposed_world_agreement: {type: [number, "null"], minimum: -1, maximum: 1, default: -0.25}
+      ghost_opposed_cost_ratio: {type: number, minimum: 0, default: 1.8}
       fill_gate_px: {type: number, minimum: 0, default: 25.0}
       fill_after_one_view: {type: boolean, default: true}
       fill_checks_palm: {type: boolean, default: false}

@@ -52,9 +52,10 @@ Method, per frame ``t``:
    continue; the conflict penalty of step 1 cannot keep a past mistake.
    Ghosts: a hand whose stereo pairs' two views disagree in MediaPipe's world landmarks (median bone-direction
    dot product below ``ghost_min_world_agreement``) and whose pairs' views' labels differ in more than
-   ``ghost_min_mixed_labels`` of them, or (off by default) whose pairs reproject ``ghost_cost_ratio`` times worse
-   (median) than the session's, is taken for two hands each seen by one camera; it is dropped and its detections
-   left to step 8.
+   ``ghost_min_mixed_labels`` of them, or whose views' bones point apart (below ``ghost_opposed_world_agreement``)
+   while its pairs reproject ``ghost_opposed_cost_ratio`` times worse (median) than the session's, or (off by
+   default) whose pairs reproject ``ghost_cost_ratio`` times worse, is taken for two hands each seen by one
+   camera; it is dropped and its detections left to step 8.
    One-view detections more than ``one_view_release_frames`` frames from every triangulated frame of their hand
    (:func:`hands3d.association.tracks.release_unverified`) are taken off it and left to step 8: only the image
    motion tied them to the hand, and a track followed by one camera alone may pass onto another hand; step 8

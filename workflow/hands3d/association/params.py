@@ -63,6 +63,12 @@ class AssociationParams(Settings, section="association"):
     # of its pairs have views whose MediaPipe labels differ; None: the world check alone (which also drops true
     # hands: on seeds 1-24 and 1000-1029, 10 ghosts and 141 true hands, world < 0.4 and labels differing in > 55 %
     # of pairs held 6 ghosts and no true hand)
+    ghost_opposed_world_agreement: float | None = -0.25  # a hand whose pairs' median world agreement is below this
+    # (the two views' bones point apart) and whose median pair cost is at least ghost_opposed_cost_ratio times the
+    # session's is a ghost whatever its labels (None: never). On development seeds 9000-12029 it takes 5 of the 8
+    # stereo hands at this step made mostly of two true hands' pairs (the labels' rule above, 1 of them), and of the
+    # others one, whose camera-1 detections are stray fits (seed9003)
+    ghost_opposed_cost_ratio: float = 1.8
     fill_gate_px: float = 25.0  # a hand-frame held by one view gets the other view's free detection when their pair
     # costs at most this and triangulates near the hand (0: never)
     fill_after_one_view: bool = True  # the same once more after the one-view hands are linked and joined
@@ -123,7 +129,8 @@ class AssociationParams(Settings, section="association"):
 
     def __post_init__(self) -> None:
         bad = [f.name for f in fields(self)
-               if not isinstance(getattr(self, f.name), (bool, type(None))) and getattr(self, f.name) < 0]
+               if not isinstance(getattr(self, f.name), (bool, type(None))) and getattr(self, f.name) < 0
+               and not f.name.endswith("world_agreement")]  # a dot product: -1..1
         if bad:
             raise ValueError(f"association: settings must not be negative: {bad}")
         if not 1 <= self.min_landmarks <= N_LANDMARKS:

@@ -261,8 +261,8 @@ def repair_groups(groups: list[list[Track]], views: list[ViewDetections], cand: 
 
 
 def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: StereoCandidates, ratio: float,
-                min_agreement: float | None = None, min_mixed_labels: float | None = None
-                ) -> tuple[list[int], np.ndarray]:
+                min_agreement: float | None = None, min_mixed_labels: float | None = None,
+                opposed: tuple[float, float] | None = None) -> tuple[list[int], np.ndarray]:
     """Hands whose stereo pairs reproject `ratio` times worse than the session's pairs: two hands, each seen by
     one camera, whose views happen to triangulate into a plausible hand (a hand never seen by both cameras pairs
     with another such hand more easily than with nothing).
@@ -273,6 +273,9 @@ def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: St
     views are two differently posed hands; with `min_mixed_labels` as well, only when also more than that fraction
     of its pairs have views whose MediaPipe labels differ (the two hands of a ghost are often a left and a right
     one; a true hand's views may disagree in world landmarks, or in labels, but seldom in both).
+    With `opposed` (agreement, cost ratio), a hand whose pairs' median world agreement is below that agreement
+    (the two views' bones point apart) and whose cost is at least that ratio times the session's is a ghost
+    whatever its labels: two hands whose labels agree by chance (one of them mislabelled).
     Returns (the ghost groups' indices, (G,) each group's median pair cost, NaN without pairs)."""
     labels = group_labels(groups, views)
     pairs = np.flatnonzero(_agreed(labels[0], labels[1], cand))
@@ -282,29 +285,38 @@ def ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: St
     if pairs.size == 0:
         return [], medians
     ghosts = set()
+    reference = float(np.median(cost))
     if ratio > 0:
-        reference = float(np.median(cost))
         ghosts |= {g for g in range(len(groups)) if medians[g] > ratio * reference}
-    if min_agreement is not None:
-        agreement = world_agreement(views, cand.row_a[pairs], cand.row_b[pairs])  # the hands' own pairs only
-        mixed = labels_differ(views[0], views[1], cand.row_a[pairs], cand.row_b[pairs])
-        for g in range(len(groups)):
-            mine = agreement[(owner == g) & np.isfinite(agreement)]
-            mislabelled = min_mixed_labels is None or float(mixed[owner == g].mean()) > min_mixed_labels
-            if mine.size and np.median(mine) < min_agreement and mislabelled:
-                ghosts.add(g)
+    if min_agreement is None and opposed is None:
+        return sorted(ghosts), medians
+    agreement = world_agreement(views, cand.row_a[pairs], cand.row_b[pairs])  # the hands' own pairs only
+    mixed = labels_differ(views[0], views[1], cand.row_a[pairs], cand.row_b[pairs])
+    for g in range(len(groups)):
+        mine = agreement[(owner == g) & np.isfinite(agreement)]
+        if not mine.size:
+            continue
+        agree = float(np.median(mine))
+        mislabelled = min_mixed_labels is None or float(mixed[owner == g].mean()) > min_mixed_labels
+        if min_agreement is not None and agree < min_agreement and mislabelled:
+            ghosts.add(g)
+        if opposed is not None and agree < opposed[0] and medians[g] >= opposed[1] * reference:
+            ghosts.add(g)
     return sorted(ghosts), medians
 
 
 def drop_ghost_hands(groups: list[list[Track]], views: list[ViewDetections], cand: StereoCandidates,
                      used: list[np.ndarray], params: AssociationParams) -> list[list[Track]]:
     """The hands without the ghosts of :func:`ghost_hands` (``ghost_min_world_agreement`` with
-    ``ghost_min_mixed_labels``, ``ghost_cost_ratio``); their detections are freed for the one-view hands (`used` is
-    updated)."""
-    if (params.ghost_cost_ratio <= 0 and params.ghost_min_world_agreement is None) or not groups:
+    ``ghost_min_mixed_labels``, ``ghost_opposed_world_agreement`` with ``ghost_opposed_cost_ratio``,
+    ``ghost_cost_ratio``); their detections are freed for the one-view hands (`used` is updated)."""
+    if (params.ghost_cost_ratio <= 0 and params.ghost_min_world_agreement is None
+            and params.ghost_opposed_world_agreement is None) or not groups:
         return groups
+    opposed = (None if params.ghost_opposed_world_agreement is None
+               else (params.ghost_opposed_world_agreement, params.ghost_opposed_cost_ratio))
     ghosts, medians = ghost_hands(groups, views, cand, params.ghost_cost_ratio, params.ghost_min_world_agreement,
-                                  params.ghost_min_mixed_labels)
+                                  params.ghost_min_mixed_labels, opposed)
     if not ghosts:
         return groups
     for g in ghosts:
