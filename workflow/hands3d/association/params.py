@@ -66,8 +66,8 @@ class AssociationParams(Settings, section="association"):
     ghost_opposed_world_agreement: float | None = -0.25  # a hand whose pairs' median world agreement is below this
     # (the two views' bones point apart) and whose median pair cost is at least ghost_opposed_cost_ratio times the
     # session's is a ghost whatever its labels (None: never). On development seeds 9000-12029 it takes 5 of the 8
-    # stereo hands at this step made mostly of two true hands' pairs (the labels' rule above, 1 of them), and of the
-    # others one, whose camera-1 detections are stray fits (seed9003)
+    # stereo hands at this step made mostly of two true hands' pairs (the labels' rule above takes 2 of the 8, one of
+    # them among the 5), and of the others one, whose camera-1 detections are stray fits (seed9003)
     ghost_opposed_cost_ratio: float = 1.8
     fill_gate_px: float = 25.0  # a hand-frame held by one view gets the other view's free detection when their pair
     # costs at most this and triangulates near the hand (0: never)
