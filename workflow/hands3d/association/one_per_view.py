@@ -32,7 +32,10 @@ COLUMNS = ["frame", "view", "detection", "group"]
 def _pixels(view: ViewDetections, frames: np.ndarray, detections: np.ndarray) -> np.ndarray:
     """(K, 21, 2) the pixels of the detections (frame, detection) of `view` ((K,) each)."""
     keys = pd.MultiIndex.from_arrays([view.frame, view.detection])
-    return view.pixels[keys.get_indexer(pd.MultiIndex.from_arrays([frames, detections]))]
+    rows = keys.get_indexer(pd.MultiIndex.from_arrays([frames, detections]))
+    if (rows < 0).any():
+        raise ValueError(f"camera {view.camera.name}: records name detections it does not have")
+    return view.pixels[rows]
 
 
 def one_detection_per_view(records: Sequence[tuple[int, int, int, int]], views: Sequence[ViewDetections]

@@ -68,7 +68,7 @@ class AssociationParams(Settings, section="association"):
     # session's is a ghost whatever its labels (None: never). On development seeds 9000-12029 it takes 5 of the 8
     # stereo hands at this step made mostly of two true hands' pairs (the labels' rule above takes 2 of the 8, one of
     # them among the 5), and of the others one, whose camera-1 detections are stray fits (seed9003)
-    ghost_opposed_cost_ratio: float = 1.8
+    ghost_opposed_cost_ratio: float = 1.8  # ... times the session's median pair cost, for the rule above
     fill_gate_px: float = 25.0  # a hand-frame held by one view gets the other view's free detection when their pair
     # costs at most this and triangulates near the hand (0: never)
     fill_after_one_view: bool = True  # the same once more after the one-view hands are linked and joined

@@ -325,7 +325,8 @@ def drop_ghost_hands(groups: list[list[Track]], views: list[ViewDetections], can
                 used[c][row] = False
     finite = medians[np.isfinite(medians)]
     log.info("association: %d hand(s) dropped as ghosts of two one-view hands (their views' world landmarks "
-             "and labels disagree, or their median pair error %s px against the session's hands' %s px)", len(ghosts),
+             "and labels disagree, or their views' bones point apart, or their median pair error: %s px against the "
+             "session's hands' %s px)", len(ghosts),
              ", ".join(f"{medians[g]:.1f}" for g in ghosts), ", ".join(f"{m:.1f}" for m in finite))
     dropped = set(ghosts)
     return [group for g, group in enumerate(groups) if g not in dropped]
