@@ -127,19 +127,25 @@ def test_association_with_and_without_repair_agree_where_nothing_diverged():
     assert (merged.groupby("key")["hand_id"].nunique() == 1).all()
 
 
+def _ghost_partners(curl_b: float, n: int = 60) -> dict[str, np.ndarray]:
+    """Two true hands, and hand A (person 0's right) with B (person 1's left) placed so that A in camera 1 and B in
+    camera 2 triangulate into one plausible hand: B is camera 2's view of that hand with its fingers curled to
+    `curl_b` (A's: 0.4), so the pair is admissible but reprojects worse than the true hands' pairs."""
+    c1, c2 = CAMERAS[0].center, CAMERAS[1].center
+    path = np.array([0.0, 50.0, 1300.0]) + wobble(n, 11, amplitude=15.0)
+    ghost = {curl: np.array([hand_pose("Right", path[f], np.array([1.0, 0.0, 0.2]), curl) for f in range(n)])
+             for curl in (0.4, curl_b)}
+    hands = scene(n, seed=4)
+    return {"0/Left": hands["0/Left"], "1/Right": hands["1/Right"],
+            "0/Right": c1 + 1.12 * (ghost[0.4] - c1), "1/Left": c2 + 0.88 * (ghost[curl_b] - c2)}
+
+
 def test_two_one_view_hands_paired_into_a_ghost_are_dropped():
     # hand A is seen by camera 1 only and hand B by camera 2 only, for the whole session; B is A's ghost partner
     # (camera 2's view of the hand that A's camera-1 view triangulates to) with its fingers curled further, so
     # the pair is admissible but reprojects worse than the two true hands' pairs
-    n = 60
-    c1, c2 = CAMERAS[0].center, CAMERAS[1].center
-    g_path = np.array([0.0, 50.0, 1300.0]) + wobble(n, 11, amplitude=15.0)
-    ghost = {curl: np.array([hand_pose("Right", g_path[f], np.array([1.0, 0.0, 0.2]), curl) for f in range(n)])
-             for curl in (0.4, 0.6)}
-    hands = scene(n, seed=4)
-    hands = {"0/Left": hands["0/Left"], "1/Right": hands["1/Right"],
-             "0/Right": c1 + 1.12 * (ghost[0.4] - c1), "1/Left": c2 + 0.88 * (ghost[0.6] - c2)}
-    always = np.ones(n, dtype=bool)
+    hands = _ghost_partners(0.6)
+    always = np.ones(60, dtype=bool)
     landmarks, truth = render_detections(hands, seed=4, noise_px=2.0,
                                          drop={("0/Right", 1): always, ("1/Left", 0): always})
 
@@ -286,13 +292,7 @@ def _mislabelled_ghost(n: int = 60):
     owner (the views' bones point apart), and camera 2 labels B Right, as camera 1 labels A."""
     from fixtures import mediapipe_world
 
-    c1, c2 = CAMERAS[0].center, CAMERAS[1].center
-    path = np.array([0.0, 50.0, 1300.0]) + wobble(n, 11, amplitude=15.0)
-    ghost = {curl: np.array([hand_pose("Right", path[f], np.array([1.0, 0.0, 0.2]), curl) for f in range(n)])
-             for curl in (0.4, 0.7)}
-    hands = scene(n, seed=4)
-    hands = {"0/Left": hands["0/Left"], "1/Right": hands["1/Right"],
-             "0/Right": c1 + 1.12 * (ghost[0.4] - c1), "1/Left": c2 + 0.88 * (ghost[0.7] - c2)}
+    hands = _ghost_partners(0.7, n)
     always = np.ones(n, dtype=bool)
     landmarks, truth = render_detections(hands, seed=4, noise_px=2.0, world=True,
                                          drop={("0/Right", 1): always, ("1/Left", 0): always})
