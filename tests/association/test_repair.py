@@ -165,23 +165,32 @@ def _ghost_with_world(n: int = 60):
     """Two true hands seen by both cameras, and A (camera 1 only) with B (camera 2 only) whose views triangulate
     into one plausible hand (ghost_scene, for the whole session); MediaPipe's world landmarks are exact, B's
     those of its own pose: pointing back towards its owner, unlike the hand the pair triangulates to."""
-    from fixtures import mediapipe_world
-
     ghost, _ = ghost_scene(n)
     hands = scene(n, seed=4)
     hands = {"0/Left": hands["0/Left"], "1/Right": hands["1/Right"], **ghost}
-    always = np.ones(n, dtype=bool)
+    return (hands, *_rendered_with_b_pointing_back(hands))
+
+
+def _rendered_with_b_pointing_back(hands: dict[str, np.ndarray], b_label: str | None = None):
+    """The detections of `hands` (A, person 0's right, by camera 1 only; B, person 1's left, by camera 2 only;
+    exact MediaPipe world landmarks), with B's world landmarks those of its own pose, pointing back towards its
+    owner (unlike the hand the pair A-B triangulates to), and camera 2's label of B `b_label` if given.
+    Returns (landmarks, truth)."""
+    from fixtures import mediapipe_world
+
+    always = np.ones(next(iter(hands.values())).shape[0], dtype=bool)
     landmarks, truth = render_detections(hands, seed=4, noise_px=2.0, world=True,
                                          drop={("0/Right", 1): always, ("1/Left", 0): always})
     table = landmarks[CAMERAS[1].name]
     for _, row in truth[(truth["key"] == "1/Left") & (truth["camera"] == CAMERAS[1].name)].iterrows():
-        joints = ghost["1/Left"][row["frame"]]
-        centre = joints.mean(axis=0)
+        joints = hands["1/Left"][row["frame"]]
         own_pose = hand_pose("Left", joints[0], np.array([-1.0, 0.0, -0.2]), 0.4)  # pointing the other way
-        own_pose += centre - own_pose.mean(axis=0)
+        own_pose += joints.mean(axis=0) - own_pose.mean(axis=0)
         at = (table["frame"] == row["frame"]) & (table["detection"] == row["detection"])
         table.loc[at, ["wx", "wy", "wz"]] = mediapipe_world(own_pose, CAMERAS[1])
-    return hands, landmarks, truth
+        if b_label is not None:
+            table.loc[at, "handedness"] = b_label
+    return landmarks, truth
 
 
 def test_a_ghost_whose_views_disagree_in_world_landmarks_is_dropped():
@@ -290,21 +299,8 @@ def _mislabelled_ghost(n: int = 60):
     only) placed so that their views triangulate into one plausible hand, B's fingers curled further (the pair
     reprojects worse than the true hands' pairs); B's world landmarks are its own pose's, pointing back towards its
     owner (the views' bones point apart), and camera 2 labels B Right, as camera 1 labels A."""
-    from fixtures import mediapipe_world
-
     hands = _ghost_partners(0.7, n)
-    always = np.ones(n, dtype=bool)
-    landmarks, truth = render_detections(hands, seed=4, noise_px=2.0, world=True,
-                                         drop={("0/Right", 1): always, ("1/Left", 0): always})
-    table = landmarks[CAMERAS[1].name]
-    for _, row in truth[(truth["key"] == "1/Left") & (truth["camera"] == CAMERAS[1].name)].iterrows():
-        joints = hands["1/Left"][row["frame"]]
-        own_pose = hand_pose("Left", joints[0], np.array([-1.0, 0.0, -0.2]), 0.4)
-        own_pose += joints.mean(axis=0) - own_pose.mean(axis=0)
-        at = (table["frame"] == row["frame"]) & (table["detection"] == row["detection"])
-        table.loc[at, ["wx", "wy", "wz"]] = mediapipe_world(own_pose, CAMERAS[1])
-        table.loc[at, "handedness"] = "Right"
-    return hands, landmarks, truth
+    return (hands, *_rendered_with_b_pointing_back(hands, b_label="Right"))
 
 
 def test_a_ghost_whose_labels_agree_by_chance_is_dropped_when_its_views_point_apart_and_reproject_worse():

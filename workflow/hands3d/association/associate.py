@@ -128,7 +128,7 @@ from hands3d.association.identity import (
     persons_together,
     side_score,
 )
-from hands3d.association.one_per_view import one_detection_per_view
+from hands3d.association.one_per_view import held_records, one_detection_per_view
 from hands3d.association.one_view import (
     OneViewHand,
     hands_paired_in_stereo,
@@ -234,8 +234,7 @@ def _held_rows(views: Sequence[ViewDetections], records: list[tuple[int, int, in
                ) -> tuple[list[tuple[int, int, int, int]], list[np.ndarray]]:
     """The records (frame, view, detection, group) of the first two views as (frame, view, row, group), row the
     detection's index in its view, and per view (N,) bool: the detections some record holds."""
-    table = pd.DataFrame(records, columns=["frame", "view", "detection", "group"]).drop_duplicates(
-        ["frame", "view", "detection"])
+    table = held_records(records)
     held, used = [], []
     for c, view in enumerate(views[:2]):
         rows = pd.DataFrame({"frame": view.frame, "detection": view.detection, "row": np.arange(len(view))})
@@ -391,11 +390,7 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
         records += _fill_again(groups, views, candidates, records, params)
     if not records:
         return empty_tracks()
-    if params.one_detection_per_view:
-        obs = one_detection_per_view(records, views)
-    else:
-        obs = pd.DataFrame(records, columns=["frame", "view", "detection", "group"]).drop_duplicates(
-            ["frame", "view", "detection"])
+    obs = one_detection_per_view(records, views) if params.one_detection_per_view else held_records(records)
     obs = obs.sort_values(["frame", "view", "detection"], kind="stable")
     first_seen = obs.drop_duplicates("group")["group"].to_numpy()
     renumber = {int(g): k for k, g in enumerate(first_seen)}

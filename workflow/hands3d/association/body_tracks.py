@@ -17,11 +17,11 @@ import pandas as pd
 
 from hands3d.association.associate import AssociationParams, associate, empty_tracks
 from hands3d.association.persons import BodyIdentityParams, BodyPersons, body_persons
-from hands3d.association.tracks import nanmedian_last
 from hands3d.body_skeleton import N_BODY_LANDMARKS
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import project
 from hands3d.geometry.triangulation import triangulate
+from hands3d.nanstats import nanmedian_last
 from hands3d.skeleton import N_LANDMARKS
 
 log = logging.getLogger(__name__)

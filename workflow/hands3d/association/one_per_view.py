@@ -19,38 +19,44 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from hands3d.association.tracks import nanmedian_last
 from hands3d.association.views import ViewDetections
+from hands3d.nanstats import nanmedian_last
 
 log = logging.getLogger(__name__)
 
-__all__ = ["one_detection_per_view"]
+__all__ = ["held_records", "one_detection_per_view"]
 
 COLUMNS = ["frame", "view", "detection", "group"]
 
 
-def _pixels(view: ViewDetections, frames: np.ndarray, detections: np.ndarray) -> np.ndarray:
-    """(K, 21, 2) the pixels of the detections (frame, detection) of `view` ((K,) each)."""
-    keys = pd.MultiIndex.from_arrays([view.frame, view.detection])
-    rows = keys.get_indexer(pd.MultiIndex.from_arrays([frames, detections]))
-    if (rows < 0).any():
-        raise ValueError(f"camera {view.camera.name}: records name detections it does not have")
-    return view.pixels[rows]
+def held_records(records: Sequence[tuple[int, int, int, int]]) -> pd.DataFrame:
+    """The records (frame, view, detection, group) as a table (those columns) in which each detection is on one
+    hand: of the records of one detection, the first wins. The rows keep the records' order."""
+    return pd.DataFrame(list(records), columns=COLUMNS).drop_duplicates(["frame", "view", "detection"])
 
 
 def one_detection_per_view(records: Sequence[tuple[int, int, int, int]], views: Sequence[ViewDetections]
                            ) -> pd.DataFrame:
-    """The records (frame, view, detection, group) as a table (those columns) in which each detection is on one hand
-    (the first record of it wins) and each hand holds at most one detection of a camera in a frame (module
+    """:func:`held_records` in which each hand also holds at most one detection of a camera in a frame (module
     docstring). The rows keep the records' order."""
-    table = pd.DataFrame(list(records), columns=COLUMNS).drop_duplicates(["frame", "view", "detection"])
+    table = held_records(records)
     twice = table.duplicated(["frame", "view", "group"], keep=False).to_numpy()
     if not twice.any():
         return table
-    single = table[~twice]
+    own_of = dict(tuple(table[~twice].groupby(["view", "group"])))  # each hand's single detections per camera
+    row_of = [pd.Series(np.arange(len(view)), index=pd.MultiIndex.from_arrays([view.frame, view.detection]))
+              for view in views]
+
+    def pixels(v: int, rows: pd.DataFrame) -> np.ndarray:
+        """(K, 21, 2) the pixels of camera v's detections (frame, detection) in `rows`."""
+        at = row_of[v].reindex(pd.MultiIndex.from_frame(rows[["frame", "detection"]])).to_numpy()
+        if np.isnan(at).any():
+            raise ValueError(f"camera {views[v].camera.name}: records name detections it does not have")
+        return views[v].pixels[at.astype(np.int64)]
+
     drop: list[int] = []
     for (frame, v, group), rows in table[twice].groupby(["frame", "view", "group"], sort=False):
-        own = single[(single["view"] == v) & (single["group"] == group)]
+        own = own_of.get((v, group), table.iloc[:0])
         before, after = own[own["frame"] < frame], own[own["frame"] > frame]
         near = pd.concat([before.nlargest(1, "frame"), after.nsmallest(1, "frame")])
         if near.empty:
@@ -58,9 +64,8 @@ def one_detection_per_view(records: Sequence[tuple[int, int, int, int]], views: 
             continue
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # a landmark missing in both: NaN
-            reference = np.nanmean(_pixels(views[v], near["frame"].to_numpy(), near["detection"].to_numpy()), axis=0)
-        candidates = _pixels(views[v], rows["frame"].to_numpy(), rows["detection"].to_numpy())
-        distance = nanmedian_last(np.linalg.norm(candidates - reference, axis=-1))
+            reference = np.nanmean(pixels(v, near), axis=0)
+        distance = nanmedian_last(np.linalg.norm(pixels(v, rows) - reference, axis=-1))
         keep = int(np.argmin(np.where(np.isfinite(distance), distance, np.inf)))
         drop += [i for k, i in enumerate(rows.index) if k != keep]
     log.info("association: %d detections left free: their hand held another detection of that camera in that frame, "
