@@ -265,6 +265,16 @@ association:
                       # this far from its person's centre, which is also the most a hand-frame costs for that
   max_person_span_mm: 600.0    # two stereo hands whose forearm anchors are further apart are two persons' (one
                                # person's were at most 565 mm apart on 24 development sessions); null: no limit
+  pointing_alike_agreement: 0.5    # two stereo hands whose median wrist -> middle-MCP directions agree by this
+                                   # much (cosine), each with pointing_alike_min_frames triangulated frames and
+                                   # their forearm anchors within max_person_span_mm, are one person's when all
+                                   # hands' persons are decided together: two persons across a table point their
+                                   # hands towards each other (null: no such rule)
+  pointing_alike_min_frames: 20
+  one_view_pointing_alone: 0.3    # when the stereo hands are all one person's (one hand, or all pointing alike),
+                                  # a one-view hand whose forearm points back towards them by this much (mean
+                                  # cosine in its image) is theirs, one pointing at them by as much the partner's
+                                  # (null: neither)
 
 # Undistortion, confidence-weighted DLT, refinement through the full lens model.
 triangulation:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hands3d.association.associate import AssociationParams
-from hands3d.association.identity import persons_together
+from hands3d.association.identity import persons_together, pointing_alike
 
 from fixtures import CAMERAS, associated, render_detections, scene
 
@@ -73,4 +73,44 @@ def test_two_stereo_hands_far_apart_are_two_persons_whatever_the_one_view_hands_
     assert free[0] == free[1]  # what the spread alone decides
     persons = persons_together(anchors, presence, np.zeros(4), wrists, CAMERAS, [0, 1, 1, 1], CROWD_MM, stereo,
                                AssociationParams().max_person_span_mm)
+    assert persons[0] != persons[1]
+
+
+
+def test_hands_pointing_alike_are_paired_and_hands_pointing_at_each_other_are_not():
+    # hands 0 and 1 point +x side by side (one person's), hand 2 points -x across the table, hand 3 points +x but
+    # has too few frames, hand 4 points +x from 900 mm away
+    directions = np.array([[1.0, 0, 0], [0.96, 0.28, 0], [-1.0, 0, 0], [1.0, 0, 0], [1.0, 0, 0]])
+    counts = np.array([50, 40, 60, 5, 50])
+    anchors = [_cloud([-500, 0, 1150], 20, 0), _cloud([-500, 0, 1550], 20, 1), _cloud([500, 0, 1300], 20, 2),
+               _cloud([-500, 0, 1300], 20, 3), _cloud([-500, 0, 2450], 20, 4)]
+    pairs = pointing_alike(directions, counts, anchors, 0.5, 20, 600.0)
+    assert pairs.tolist() == [[0, 1]]
+    assert pointing_alike(directions, counts, anchors, 0.5, 20, None).tolist() == [[0, 1], [0, 4], [1, 4]]
+    assert pointing_alike(directions, counts, anchors, 0.99, 20, 600.0).tolist() == []  # cos(0, 1) = 0.96
+    nan = directions.copy()
+    nan[1] = np.nan  # a hand without a finite direction points nowhere
+    assert pointing_alike(nan, counts, anchors, 0.5, 20, 600.0).tolist() == []
+
+
+def test_two_stereo_hands_pointing_alike_stay_one_person_whatever_the_spread_says():
+    """One person's two stereo hands (seed14011) and the partner's two one-view hands, placed by a poor size depth
+    next to them, one beside each: by the spread alone each stereo hand shares a person with the one-view hand
+    beside it; pointing alike, the stereo hands are one person's and the one-view hands the other's."""
+    anchors = [_cloud([-250, 0, 1300], 80, 0), _cloud([250, 0, 1300], 80, 1), _cloud([-300, 0, 1350], 40, 2),
+               _cloud([300, 0, 1350], 40, 3)]
+    wrists = [a + [0.0, 0, -250.0] for a in anchors]
+    presence = np.ones((4, 100), dtype=bool)
+    stereo = np.array([True, True, False, False])
+    span = AssociationParams().max_person_span_mm
+    free = persons_together(anchors, presence, np.zeros(4), wrists, CAMERAS, [0, 1, 0, 1], CROWD_MM, stereo, span)
+    assert free[0] == free[2] != free[1] == free[3]  # what the spread alone decides
+    alike = np.array([[0, 1]])
+    persons = persons_together(anchors, presence, np.zeros(4), wrists, CAMERAS, [0, 1, 0, 1], CROWD_MM, stereo, span,
+                               alike=alike)
+    assert persons[0] == persons[1] != persons[2] == persons[3]
+    # a pair no split can keep together (every split that does breaks max_span_mm) is left to the other costs
+    far = [_cloud([-450, 0, 1300], 80, 0), _cloud([450, 0, 1300], 80, 1)] + anchors[2:]
+    persons = persons_together(far, presence, np.zeros(4), wrists, CAMERAS, [0, 1, 0, 1], CROWD_MM, stereo, span,
+                               alike=alike)
     assert persons[0] != persons[1]

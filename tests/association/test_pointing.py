@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hands3d.association.associate import AssociationParams, _pointed_persons
+from hands3d.association.associate import AssociationParams, _one_person, _pointed_persons
 from hands3d.association.identity import persons_together
 from hands3d.association.one_view import OneViewHand, pointing_vote, pointing_votes
 from hands3d.association.views import ViewDetections
@@ -67,6 +67,36 @@ def test_a_hand_is_pinned_to_the_person_it_points_to_or_kept_with_its_own_when_i
     np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [0, 1], near), [-1] * 6)
     far = replace(params, trusted_persons_min_separation_mm=800.0)
     np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [0, 1], far), [0, 0, -1, -1, 1, 1])
+
+
+def test_with_one_person_in_stereo_a_hand_pointing_back_to_them_is_theirs_and_one_pointing_at_them_the_partners():
+    """Every stereo hand one person's (seed14011, seed12022): no second centre to compare with, so the cosine
+    towards that person's centre alone decides, by at least one_view_pointing_alone either way."""
+    angles = np.array([0.0, 60.0, 80.0, 100.0, 110.0, 180.0])  # cosines 1, 0.5, 0.17, -0.17, -0.34, -1
+    view = _view(angles)
+    hands = [OneViewHand(0, np.array([k]), person=0) for k in range(angles.size)]
+    stereo = [CENTRE[0][None], CENTRE[0][None] + 10.0]  # person 0's two stereo hands
+    params = AssociationParams()
+    assert params.one_view_pointing_alone == 0.3
+    np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [0, 0], params, alone=True),
+                                  [0, 0, -1, -1, 1, 1])
+    np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [1, 1], params, alone=True),
+                                  [1, 1, -1, -1, 0, 0])  # numbered 1, the partner is 0
+    off = replace(params, one_view_pointing_alone=None)
+    np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [0, 0], off, alone=True), [-1] * 6)
+    # not alone: one person's centre only, no pins (the two-person rule needs both)
+    np.testing.assert_array_equal(_pointed_persons(hands, [view], stereo, [0, 0], params), [-1] * 6)
+
+
+def test_the_stereo_hands_are_one_persons_when_there_is_one_or_pointing_alike_joins_them_all():
+    a, none = np.zeros((5, 3)), np.zeros((0, 3))
+    assert _one_person([a], None)
+    assert _one_person([a, none], None)  # a hand without anchors does not count
+    assert not _one_person([a, a], None) and not _one_person([a, a], np.zeros((0, 2), int))
+    assert _one_person([a, a], np.array([[0, 1]]))
+    assert _one_person([a, none, a, a], np.array([[2, 3], [0, 3]]))  # 0-3-2 joined
+    assert not _one_person([a, a, a], np.array([[0, 1]]))  # hand 2 apart
+    assert not _one_person([none], None)
 
 
 @pytest.mark.parametrize("value", [0.0, 2.5])

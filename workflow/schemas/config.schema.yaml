@@ -197,6 +197,9 @@ properties:
       persons_together: {type: boolean, default: true}
       crowd_mm: {type: number, minimum: 0, default: 1000.0}
       max_person_span_mm: {type: [number, "null"], exclusiveMinimum: 0, default: 600.0}
+      pointing_alike_agreement: {type: [number, "null"], minimum: 0, maximum: 1, default: 0.5}
+      pointing_alike_min_frames: {type: integer, minimum: 1, default: 20}
+      one_view_pointing_alone: {type: [number, "null"], exclusiveMinimum: 0, maximum: 1, default: 0.3}
       one_detection_per_view: {type: boolean, default: true}
       side_change_evidence: {type: number, minimum: 0, default: 5.0}
     additionalProperties: false

@@ -82,7 +82,12 @@ Method, per frame ``t``:
    would hold three hands (or two confident ones of one side); a one-view hand whose forearm points in its image
    at one person's stereo hands by ``one_view_pointing_pin``, or at its own person's by ``one_view_pointing_keep``,
    is kept with that person (:func:`hands3d.association.one_view.pointing_vote`), when the persons' stereo hands
-   are trusted (their centres at least ``trusted_persons_min_separation_mm`` apart).
+   are trusted (their centres at least ``trusted_persons_min_separation_mm`` apart). Two stereo hands that point
+   alike (median wrist->middle-MCP directions agreeing by ``pointing_alike_agreement``, each with
+   ``pointing_alike_min_frames`` triangulated frames, anchors within ``max_person_span_mm``) are one person's: two
+   persons across a table point their hands towards each other. When that makes every stereo hand one person's (or
+   there is one stereo hand), a one-view hand pointing back towards that person by ``one_view_pointing_alone``
+   (cosine in its image) is theirs, one pointing at them by as much the partner's.
 7. Views filled in (``fill_gate_px``, :mod:`hands3d.association.fill_views`): a frame where a hand holds one
    camera's detection and the other camera's detection of it lies free (its pair cost was above
    ``cross_view_gate_px``, or it was released) gets that detection when the pair costs at most ``fill_gate_px``
@@ -123,9 +128,11 @@ import pandas as pd
 from hands3d.association.fill_views import fill_missing_views
 from hands3d.association.identity import (
     forearm_anchors,
+    forearm_directions,
     person_positions,
     persons_of_hands,
     persons_together,
+    pointing_alike,
     side_score,
 )
 from hands3d.association.one_per_view import held_records, one_detection_per_view
@@ -137,6 +144,7 @@ from hands3d.association.one_view import (
     one_view_sides,
     person_centres,
     persons_apart,
+    pointing_cosines,
     pointing_vote,
     same_hands,
 )
@@ -169,7 +177,9 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
                       persons: list[int], sides: list[str], scores: list[float], cameras: Sequence[Camera],
                       params: AssociationParams) -> list[int]:
     """The stereo hands' persons decided again together with the one-view hands' (whose persons and sides are
-    updated in place): :func:`hands3d.association.identity.persons_together`."""
+    updated in place): :func:`hands3d.association.identity.persons_together`. Stereo hands that point alike
+    (:func:`hands3d.association.identity.pointing_alike`) are kept one person's; when that makes every stereo hand
+    one person's (or there is one), the one-view hands are pinned by where they point relative to that person."""
     if len(groups) + len(hands) < 2:
         return persons
     anchors, wrists = forearm_anchors(groups, params)
@@ -183,13 +193,25 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
         presence[k, f] = True
     confident = np.array([np.sign(s) if abs(s) >= params.side_min_evidence else 0.0 for s in scores]
                          + [label_side(views[h.view], h.rows, params.one_view_label_agreement) for h in hands])
-    initial = persons + [h.person for h in hands]
-    pinned = np.r_[np.full(len(groups), -1), _pointed_persons(hands, views, stereo_anchors, persons, params)]
+    alike = None
+    if params.pointing_alike_agreement is not None:
+        alike = pointing_alike(*forearm_directions(groups), stereo_anchors, params.pointing_alike_agreement,
+                               params.pointing_alike_min_frames, params.max_person_span_mm)
+        if len(alike):
+            log.info("association: stereo hands pointing alike, one person's: %s", alike.tolist())
+    stereo_persons = list(persons)
+    alone = params.one_view_pointing_alone is not None and _one_person(stereo_anchors, alike)
+    if alone:
+        stereo_persons = [0] * len(groups)
+    initial = stereo_persons + [h.person for h in hands]
+    pinned = np.r_[np.full(len(groups), -1),
+                   _pointed_persons(hands, views, stereo_anchors, stereo_persons, params, alone)]
     new = persons_together(anchors, presence, confident, wrists, cameras, initial, params.crowd_mm,
                            np.r_[np.ones(len(groups), bool), np.zeros(len(hands), bool)], params.max_person_span_mm,
-                           pinned.astype(int))
-    if new != initial:
-        log.info("association: persons of the %d hands decided together: %s -> %s", len(new), initial, new)
+                           pinned.astype(int), alike)
+    if new != persons + [h.person for h in hands]:
+        log.info("association: persons of the %d hands decided together: %s -> %s", len(new),
+                 persons + [h.person for h in hands], new)
     for h, p in zip(hands, new[len(groups):]):
         h.person = p
     persons = new[:len(groups)]
@@ -198,16 +220,56 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     return persons
 
 
+def _one_person(stereo_anchors: list[np.ndarray], alike: np.ndarray | None) -> bool:
+    """Whether the stereo hands with forearm anchors (F_h, 3) are all one person's: there is one, or the pairs
+    that point alike (K, 2) join them all."""
+    known = [k for k, a in enumerate(stereo_anchors) if len(a)]
+    if len(known) == 1:
+        return True
+    if len(known) == 0 or alike is None or len(alike) == 0:
+        return False
+    root = list(range(len(stereo_anchors)))
+
+    def find(k: int) -> int:
+        while root[k] != k:
+            k = root[k]
+        return k
+
+    for i, j in alike:
+        root[find(int(i))] = find(int(j))
+    return len({find(k) for k in known}) == 1
+
+
 def _pointed_persons(hands: list[OneViewHand], views: list[ViewDetections], stereo_anchors: list[np.ndarray],
-                     persons: list[int], params: AssociationParams) -> np.ndarray:
+                     persons: list[int], params: AssociationParams, alone: bool = False) -> np.ndarray:
     """(len(hands),) int per one-view hand: the person its forearm points to in its image
     (:func:`hands3d.association.one_view.pointing_vote` against the median forearm anchors of each person's stereo
     hands) when it points there by at least ``one_view_pointing_pin``, or its own person when it points there by at
     least ``one_view_pointing_keep``; -1 (free) otherwise, and for every hand when the stereo hands' persons are
     not trusted (:func:`hands3d.association.one_view.persons_apart`: nearer than
     ``trusted_persons_min_separation_mm``, both centres lie near one true person's hands, and the votes would point
-    at the wrong person)."""
+    at the wrong person).
+
+    alone: the stereo hands are all one person's, ``persons[0]`` (:func:`_one_person`). A one-view hand is then
+    that person's when its forearm points back towards the median of their forearm anchors by at least
+    ``one_view_pointing_alone`` (mean cosine, :func:`hands3d.association.one_view.pointing_cosines`), the
+    partner's when it points at them by as much, free otherwise (None: all free)."""
     pinned = np.full(len(hands), -1)
+    if alone:
+        if params.one_view_pointing_alone is None or not hands:
+            return pinned
+        centre = np.median(np.concatenate([a for a in stereo_anchors if len(a)]), axis=0)
+        own = persons[0]
+        for k, h in enumerate(hands):
+            cos = pointing_cosines(views[h.view], h.rows, centre)
+            cos = cos[np.isfinite(cos)]
+            vote = float(cos.mean()) if cos.size else 0.0
+            if abs(vote) >= params.one_view_pointing_alone:
+                pinned[k] = own if vote > 0 else 1 - own
+        if (pinned >= 0).any():
+            log.info("association: the stereo hands are one person's; one-view hands pointing back to them or at "
+                     "them: %s", pinned.tolist())
+        return pinned
     if params.one_view_pointing_pin is None and params.one_view_pointing_keep is None:
         return pinned  # off: no votes to compute
     centre = person_centres(stereo_anchors, persons)

@@ -28,6 +28,47 @@ def forearm_anchors(groups: list[list[Track]], params: AssociationParams) -> tup
     return anchors, wrists
 
 
+def forearm_directions(groups: list[list[Track]]) -> tuple[np.ndarray, np.ndarray]:
+    """Per hand (group of tracklets): (H, 3) the median over its triangulated frames of the unit direction from the
+    wrist to the middle finger's MCP (renormalised; NaN without a finite frame), and (H,) how many frames it has."""
+    direction = np.full((len(groups), 3), np.nan)
+    count = np.zeros(len(groups), dtype=np.int64)
+    for k, group in enumerate(groups):
+        joints = np.concatenate([np.asarray(tr.stereo_joints, dtype=np.float64).reshape(-1, 21, 3) for tr in group])
+        forward = joints[:, 9] - joints[:, 0]
+        forward = forward[np.isfinite(forward).all(axis=1)]
+        forward = forward[np.linalg.norm(forward, axis=1) > 0]
+        if len(forward):
+            median = np.median(forward / np.linalg.norm(forward, axis=1, keepdims=True), axis=0)
+            length = float(np.linalg.norm(median))
+            if length > 0:  # else it points every way alike: no direction
+                direction[k] = median / length
+                count[k] = len(forward)
+    return direction, count
+
+
+def pointing_alike(directions: np.ndarray, counts: np.ndarray, anchors: list[np.ndarray], min_agreement: float,
+                   min_frames: int, max_span_mm: float | None) -> np.ndarray:
+    """(K, 2) the pairs (i < j) of hands that point alike: each with at least `min_frames` frames (`counts` (H,)),
+    their median directions (`directions` (H, 3), :func:`forearm_directions`) agreeing by at least `min_agreement`
+    (cosine), their median forearm anchors (F_h, 3) at most `max_span_mm` apart (None: any distance).
+
+    Two persons across a table point their hands towards each other, one person both hands away from the body. On
+    development seeds 13000-14029, of the stereo hands with at least 20 triangulated frames, one person's two hands'
+    median directions agreed by 0.48 to 0.98 (median 0.87; 59 of 60 pairs at least 0.5 and their anchors within
+    600 mm), two persons' by -1.00 to -0.40 (119 pairs); the truth's, on seeds 9000-14029: 0.32 to 1.00 and -1.00
+    to -0.14."""
+    n = len(anchors)
+    centre = np.array([np.median(a, axis=0) if len(a) else np.full(3, np.nan) for a in anchors]).reshape(n, 3)
+    i, j = np.triu_indices(n, 1)
+    with np.errstate(invalid="ignore"):
+        alike = np.sum(directions[i] * directions[j], axis=1) >= min_agreement
+        alike &= (counts[i] >= min_frames) & (counts[j] >= min_frames)
+        if max_span_mm is not None:
+            alike &= np.linalg.norm(centre[i] - centre[j], axis=1) <= max_span_mm
+    return np.stack([i[alike], j[alike]], axis=1)
+
+
 def persons_of_hands(groups: list[list[Track]], cameras: Sequence[Camera], params: AssociationParams) -> list[int]:
     """0/1 per hand (group of tracklets): split along the principal axis of the forearm anchors."""
     anchors, wrists = forearm_anchors(groups, params)
@@ -121,7 +162,7 @@ MAX_JOINT_HANDS = 14
 def persons_together(anchors: list[np.ndarray], presence: np.ndarray, sides: np.ndarray, wrists: list[np.ndarray],
                      cameras: Sequence[Camera], initial: Sequence[int], crowd_mm: float,
                      stereo: np.ndarray | None = None, max_span_mm: float | None = None,
-                     pinned: np.ndarray | None = None) -> list[int]:
+                     pinned: np.ndarray | None = None, alike: np.ndarray | None = None) -> list[int]:
     """0/1 per hand, every hand at once, stereo and one-view: two persons, each with at most two hands at a time.
 
     anchors: per hand its forearm anchors (F_h, 3) (finite rows); presence: (H, F) bool, the frames each hand is
@@ -138,6 +179,8 @@ def persons_together(anchors: list[np.ndarray], presence: np.ndarray, sides: np.
     pinned: (H,) int, -1 for a free hand, else the person (numbered as in `initial`) the hand belongs to: it is put
     with that person's stereo hand of the most anchors and apart from the other person's, unless every split left
     by `max_span_mm` breaks that (:func:`hands3d.association.one_view.pointing_vote`).
+    alike: (K, 2) pairs of hands that point alike (:func:`pointing_alike`): each pair is one person, unless every
+    split left by `max_span_mm` breaks that (before the pins: a pin is weaker evidence).
     Person 0 is the one nearer camera 1 (:func:`nearer_first`).
     """
     n = len(anchors)
@@ -172,6 +215,10 @@ def persons_together(anchors: list[np.ndarray], presence: np.ndarray, sides: np.
         together = np.any(member[:, a] == member[:, b], axis=1)  # (S,) a split that puts such two in one person
         if not together.all():
             cost = np.where(together, np.inf, cost)
+    if alike is not None and len(alike):
+        kept = np.all(member[:, alike[:, 0]] == member[:, alike[:, 1]], axis=1)  # (S,)
+        if (kept & np.isfinite(cost)).any():
+            cost = np.where(kept, cost, np.inf)
     if pinned is not None and stereo is not None:
         ok = _pinned_splits(member, np.asarray(pinned), np.asarray(stereo, bool) & known, weight, initial)
         if (ok & np.isfinite(cost)).any():

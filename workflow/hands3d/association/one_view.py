@@ -248,30 +248,35 @@ def person_votes(anchors: np.ndarray, centre: dict[int, np.ndarray]) -> np.ndarr
     return np.clip(np.nan_to_num(votes), -1.0, 1.0)
 
 
+def pointing_cosines(view: ViewDetections, rows: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """(R,) per detection, the cosine between the direction middle MCP -> wrist in the image (back along the
+    forearm, towards the hand's owner) and the direction from the wrist to `point` (3,) world (mm), in ideal
+    normalised image coordinates; NaN where unknown or where the point lies behind the camera.
+
+    rows: (R,) the detections' rows in `view`."""
+    ideal = view.normalized[rows]  # (R, 21, 2)
+    wrist = ideal[:, 0]
+    back = wrist - ideal[:, 9]  # (R, 2)
+    here = view.camera.to_camera(np.asarray(point, dtype=np.float64)[None])[0]
+    towards = (here[:2] / here[2] if here[2] > 0 else np.full(2, np.nan))[None] - wrist  # (R, 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.sum(back * towards, axis=1) / (np.linalg.norm(back, axis=1) * np.linalg.norm(towards, axis=1))
+
+
 def pointing_votes(view: ViewDetections, rows: np.ndarray, centre: dict[int, np.ndarray]) -> np.ndarray:
     """(R,) per detection, in [-2, 2]: where its forearm points in the image, > 0 towards the second person (the
     larger person number), < 0 towards the first; NaN where unknown.
 
     A hand points away from its owner: seen from the wrist, the owner lies back along the forearm, the direction
     middle MCP -> wrist in the image. The vote is cos(angle between that direction and the direction from the
-    wrist to the second person's centre) minus the same for the first person's, in ideal normalised image
-    coordinates (no depth needed: a one-view hand's depth is the weak part of its size-placed anchors). A centre
-    behind the camera gives NaN.
+    wrist to the second person's centre) minus the same for the first person's (:func:`pointing_cosines`), in
+    ideal normalised image coordinates (no depth needed: a one-view hand's depth is the weak part of its
+    size-placed anchors). A centre behind the camera gives NaN.
 
     rows: (R,) the detections' rows in `view`; centre: two persons -> (3,) world (mm), the median forearm anchor of
     their stereo hands."""
     first, second = (centre[p] for p in sorted(centre))
-    ideal = view.normalized[rows]  # (R, 21, 2)
-    wrist = ideal[:, 0]
-    back = wrist - ideal[:, 9]  # (R, 2)
-    cos = []
-    for point in (first, second):
-        here = view.camera.to_camera(np.asarray(point, dtype=np.float64)[None])[0]
-        towards = (here[:2] / here[2] if here[2] > 0 else np.full(2, np.nan))[None] - wrist  # (R, 2)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cos.append(np.sum(back * towards, axis=1)
-                       / (np.linalg.norm(back, axis=1) * np.linalg.norm(towards, axis=1)))
-    return cos[1] - cos[0]
+    return pointing_cosines(view, rows, second) - pointing_cosines(view, rows, first)
 
 
 def pointing_vote(view: ViewDetections, rows: np.ndarray, centre: dict[int, np.ndarray]) -> float:

@@ -123,6 +123,13 @@ class AssociationParams(Settings, section="association"):
     # (and no hand costs more for being far from its person: one misplaced hand does not decide)
     max_person_span_mm: float | None = 600.0  # two stereo hands whose forearm anchors are further apart are two
     # persons' (one person's: at most 565 mm on development seeds); None: no such limit
+    pointing_alike_agreement: float | None = 0.5  # two stereo hands whose median wrist -> middle-MCP directions
+    # agree by this much (cosine), each with pointing_alike_min_frames triangulated frames and their forearm anchors
+    # within max_person_span_mm, are one person's when all hands' persons are decided together (None: no such rule)
+    pointing_alike_min_frames: int = 20
+    one_view_pointing_alone: float | None = 0.3  # when the stereo hands are all one person's (one hand, or all
+    # pointing alike), a one-view hand whose forearm points back towards them by this much (mean cosine) is theirs,
+    # one pointing at them by as much the partner's (None: neither)
     one_detection_per_view: bool = True  # a hand holds at most one detection of a camera in a frame: of two, the one
     # nearer its own detections of the neighbouring frames (false: both)
     side_change_evidence: float = 5.0  # votes each side a track needs to be cut where it changes side (0: off)
@@ -135,6 +142,12 @@ class AssociationParams(Settings, section="association"):
             raise ValueError(f"association: settings must not be negative: {bad}")
         if not 1 <= self.min_landmarks <= N_LANDMARKS:
             raise ValueError(f"association: min_landmarks must be in 1..{N_LANDMARKS}, got {self.min_landmarks}")
+        if self.pointing_alike_agreement is not None and not 0.0 <= self.pointing_alike_agreement <= 1.0:
+            raise ValueError(f"association: pointing_alike_agreement must be in [0, 1] or None, "
+                             f"got {self.pointing_alike_agreement}")
+        if self.one_view_pointing_alone is not None and not 0.0 < self.one_view_pointing_alone <= 1.0:
+            raise ValueError(f"association: one_view_pointing_alone must be in (0, 1] or None, "
+                             f"got {self.one_view_pointing_alone}")
         for name in ("one_view_pointing_keep", "one_view_pointing_pin"):
             if getattr(self, name) is not None and not 0.0 < getattr(self, name) <= 2.0:
                 raise ValueError(f"association: {name} must be in (0, 2] or None, got {getattr(self, name)}")
