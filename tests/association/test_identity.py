@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hands3d.association.associate import AssociationParams
-from hands3d.association.identity import persons_together, pointing_alike
+from hands3d.association.identity import forearm_directions, persons_together, pointing_alike
 
 from fixtures import CAMERAS, associated, render_detections, scene
 
@@ -76,7 +76,6 @@ def test_two_stereo_hands_far_apart_are_two_persons_whatever_the_one_view_hands_
     assert persons[0] != persons[1]
 
 
-
 def test_hands_pointing_alike_are_paired_and_hands_pointing_at_each_other_are_not():
     # hands 0 and 1 point +x side by side (one person's), hand 2 points -x across the table, hand 3 points +x but
     # has too few frames, hand 4 points +x from 900 mm away
@@ -91,6 +90,29 @@ def test_hands_pointing_alike_are_paired_and_hands_pointing_at_each_other_are_no
     nan = directions.copy()
     nan[1] = np.nan  # a hand without a finite direction points nowhere
     assert pointing_alike(nan, counts, anchors, 0.5, 20, 600.0).tolist() == []
+    # a chain: hands 0-1 and 1-2 each within 600 mm, 0 and 2 700 mm apart: no person spans them, no pair stays
+    chain = [_cloud([-350, 0, 1300], 20, 5, 1.0), _cloud([0, 0, 1300], 20, 6, 1.0), _cloud([350, 0, 1300], 20, 7, 1.0)]
+    three = np.array([[1.0, 0, 0]] * 3)
+    assert pointing_alike(three, np.full(3, 50), chain, 0.5, 20, 600.0).tolist() == []
+    assert pointing_alike(three, np.full(3, 50), chain, 0.5, 20, None).tolist() == [[0, 1], [0, 2], [1, 2]]
+    assert pointing_alike(three, np.full(3, 50), chain[:2], 0.5, 20, 600.0).tolist() == [[0, 1]]
+
+
+class _Stereo:
+    """A tracklet with triangulated joints only (all forearm_directions reads)."""
+
+    def __init__(self, joints):
+        self.stereo_joints = joints
+
+
+def test_a_hands_direction_is_the_median_of_its_unit_wrist_to_middle_mcp_directions():
+    joints = np.zeros((4, 21, 3))
+    joints[0, 9], joints[1, 9], joints[2, 9] = [3.0, 0, 0], [0, 2.0, 0], [5.0, 5.0, 0]  # units (1,0,0), (0,1,0), ...
+    joints[3] = np.nan  # a frame without joints
+    flat = np.zeros((2, 21, 3))  # middle MCP on the wrist: no direction
+    direction, count = forearm_directions([[_Stereo(joints[:2]), _Stereo(joints[2:])], [_Stereo(flat)]])
+    np.testing.assert_allclose(direction[0], [np.sqrt(0.5), np.sqrt(0.5), 0.0], atol=1e-12)
+    assert count.tolist() == [3, 0] and np.isnan(direction[1]).all()
 
 
 def test_two_stereo_hands_pointing_alike_stay_one_person_whatever_the_spread_says():

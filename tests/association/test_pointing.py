@@ -90,13 +90,23 @@ def test_with_one_person_in_stereo_a_hand_pointing_back_to_them_is_theirs_and_on
 
 def test_the_stereo_hands_are_one_persons_when_there_is_one_or_pointing_alike_joins_them_all():
     a, none = np.zeros((5, 3)), np.zeros((0, 3))
-    assert _one_person([a], None)
-    assert _one_person([a, none], None)  # a hand without anchors does not count
-    assert not _one_person([a, a], None) and not _one_person([a, a], np.zeros((0, 2), int))
-    assert _one_person([a, a], np.array([[0, 1]]))
-    assert _one_person([a, none, a, a], np.array([[2, 3], [0, 3]]))  # 0-3-2 joined
-    assert not _one_person([a, a, a], np.array([[0, 1]]))  # hand 2 apart
-    assert not _one_person([none], None)
+    many = np.full(4, 50)
+    assert _one_person([a], many[:1], None, 20)
+    assert not _one_person([a], np.array([5]), None, 20)  # a lone fragment of 5 triangulated frames says nothing
+    assert _one_person([a, none], many[:2], None, 20)  # a hand without anchors does not count
+    assert not _one_person([a, a], many[:2], None, 20) and not _one_person([a, a], many[:2], np.zeros((0, 2), int), 20)
+    assert _one_person([a, a], many[:2], np.array([[0, 1]]), 20)
+    assert _one_person([a, none, a, a], many, np.array([[2, 3], [0, 3]]), 20)  # 0-3-2 joined
+    assert not _one_person([a, a, a], many[:3], np.array([[0, 1]]), 20)  # hand 2 apart
+    assert not _one_person([none], many[:1], None, 20)
+
+
+@pytest.mark.parametrize(("name", "value"), [("one_view_pointing_alone", 0.0), ("one_view_pointing_alone", 1.5),
+                                             ("pointing_alike_agreement", -0.1), ("pointing_alike_agreement", 1.1),
+                                             ("pointing_alike_min_frames", 0)])
+def test_a_cosine_threshold_outside_its_range_is_refused(name, value):
+    with pytest.raises(ValueError, match=name):
+        replace(AssociationParams(), **{name: value})
 
 
 @pytest.mark.parametrize("value", [0.0, 2.5])

@@ -86,8 +86,8 @@ Method, per frame ``t``:
    alike (median wrist->middle-MCP directions agreeing by ``pointing_alike_agreement``, each with
    ``pointing_alike_min_frames`` triangulated frames, anchors within ``max_person_span_mm``) are one person's: two
    persons across a table point their hands towards each other. When that makes every stereo hand one person's (or
-   there is one stereo hand), a one-view hand pointing back towards that person by ``one_view_pointing_alone``
-   (cosine in its image) is theirs, one pointing at them by as much the partner's.
+   there is one, with ``pointing_alike_min_frames``), a one-view hand pointing back towards that person by
+   ``one_view_pointing_alone`` (cosine in its image) is theirs, one pointing at them by as much the partner's.
 7. Views filled in (``fill_gate_px``, :mod:`hands3d.association.fill_views`): a frame where a hand holds one
    camera's detection and the other camera's detection of it lies free (its pair cost was above
    ``cross_view_gate_px``, or it was released) gets that detection when the pair costs at most ``fill_gate_px``
@@ -127,8 +127,10 @@ import pandas as pd
 
 from hands3d.association.fill_views import fill_missing_views
 from hands3d.association.identity import (
+    MAX_JOINT_HANDS,
     forearm_anchors,
     forearm_directions,
+    hand_groups,
     person_positions,
     persons_of_hands,
     persons_together,
@@ -193,25 +195,29 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
         presence[k, f] = True
     confident = np.array([np.sign(s) if abs(s) >= params.side_min_evidence else 0.0 for s in scores]
                          + [label_side(views[h.view], h.rows, params.one_view_label_agreement) for h in hands])
+    given = persons + [h.person for h in hands]
+    directions, counts = forearm_directions(groups)
     alike = None
     if params.pointing_alike_agreement is not None:
-        alike = pointing_alike(*forearm_directions(groups), stereo_anchors, params.pointing_alike_agreement,
+        alike = pointing_alike(directions, counts, stereo_anchors, params.pointing_alike_agreement,
                                params.pointing_alike_min_frames, params.max_person_span_mm)
         if len(alike):
             log.info("association: stereo hands pointing alike, one person's: %s", alike.tolist())
-    stereo_persons = list(persons)
-    alone = params.one_view_pointing_alone is not None and _one_person(stereo_anchors, alike)
-    if alone:
-        stereo_persons = [0] * len(groups)
-    initial = stereo_persons + [h.person for h in hands]
-    pinned = np.r_[np.full(len(groups), -1),
-                   _pointed_persons(hands, views, stereo_anchors, stereo_persons, params, alone)]
+    # every stereo hand one person's: the two-person split of them is void, and so are pins measured against it;
+    # above MAX_JOINT_HANDS the hands keep the persons given (persons_together decides nothing)
+    one = len(given) <= MAX_JOINT_HANDS and _one_person(stereo_anchors, counts, alike,
+                                                        params.pointing_alike_min_frames)
+    initial = [0] * len(groups) + given[len(groups):] if one else given
+    pinned = np.full(len(hands), -1)
+    if not one:
+        pinned = _pointed_persons(hands, views, stereo_anchors, persons, params)
+    elif params.one_view_pointing_alone is not None:
+        pinned = _pointed_persons(hands, views, stereo_anchors, initial[:len(groups)], params, alone=True)
     new = persons_together(anchors, presence, confident, wrists, cameras, initial, params.crowd_mm,
                            np.r_[np.ones(len(groups), bool), np.zeros(len(hands), bool)], params.max_person_span_mm,
-                           pinned.astype(int), alike)
-    if new != persons + [h.person for h in hands]:
-        log.info("association: persons of the %d hands decided together: %s -> %s", len(new),
-                 persons + [h.person for h in hands], new)
+                           np.r_[np.full(len(groups), -1), pinned].astype(int), alike)
+    if new != given:
+        log.info("association: persons of the %d hands decided together: %s -> %s", len(new), given, new)
     for h, p in zip(hands, new[len(groups):]):
         h.person = p
     persons = new[:len(groups)]
@@ -220,24 +226,17 @@ def _persons_together(groups: list[list[Track]], hands: list[OneViewHand], views
     return persons
 
 
-def _one_person(stereo_anchors: list[np.ndarray], alike: np.ndarray | None) -> bool:
-    """Whether the stereo hands with forearm anchors (F_h, 3) are all one person's: there is one, or the pairs
-    that point alike (K, 2) join them all."""
+def _one_person(stereo_anchors: list[np.ndarray], counts: np.ndarray, alike: np.ndarray | None,
+                min_frames: int) -> bool:
+    """Whether the stereo hands with forearm anchors (F_h, 3) are all one person's: there is one, with at least
+    `min_frames` triangulated frames (`counts` (H,), :func:`hands3d.association.identity.forearm_directions`), or
+    the pairs that point alike (K, 2) join them all."""
     known = [k for k, a in enumerate(stereo_anchors) if len(a)]
     if len(known) == 1:
-        return True
+        return bool(counts[known[0]] >= min_frames)
     if len(known) == 0 or alike is None or len(alike) == 0:
         return False
-    root = list(range(len(stereo_anchors)))
-
-    def find(k: int) -> int:
-        while root[k] != k:
-            k = root[k]
-        return k
-
-    for i, j in alike:
-        root[find(int(i))] = find(int(j))
-    return len({find(k) for k in known}) == 1
+    return len(set(hand_groups(len(stereo_anchors), alike)[known].tolist())) == 1
 
 
 def _pointed_persons(hands: list[OneViewHand], views: list[ViewDetections], stereo_anchors: list[np.ndarray],

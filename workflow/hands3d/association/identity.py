@@ -51,7 +51,9 @@ def pointing_alike(directions: np.ndarray, counts: np.ndarray, anchors: list[np.
                    min_frames: int, max_span_mm: float | None) -> np.ndarray:
     """(K, 2) the pairs (i < j) of hands that point alike: each with at least `min_frames` frames (`counts` (H,)),
     their median directions (`directions` (H, 3), :func:`forearm_directions`) agreeing by at least `min_agreement`
-    (cosine), their median forearm anchors (F_h, 3) at most `max_span_mm` apart (None: any distance).
+    (cosine), their median forearm anchors (F_h, 3) at most `max_span_mm` apart (None: any distance). Pairs joined
+    through shared hands into a group that holds two hands more than `max_span_mm` apart are all dropped: a chain
+    of alike pairs must not make one person of hands no person spans.
 
     Two persons across a table point their hands towards each other, one person both hands away from the body. On
     development seeds 13000-14029, of the stereo hands with at least 20 triangulated frames, one person's two hands'
@@ -66,7 +68,29 @@ def pointing_alike(directions: np.ndarray, counts: np.ndarray, anchors: list[np.
         alike &= (counts[i] >= min_frames) & (counts[j] >= min_frames)
         if max_span_mm is not None:
             alike &= np.linalg.norm(centre[i] - centre[j], axis=1) <= max_span_mm
-    return np.stack([i[alike], j[alike]], axis=1)
+    pairs = np.stack([i[alike], j[alike]], axis=1)
+    if max_span_mm is not None and len(pairs):
+        group = hand_groups(n, pairs)
+        with np.errstate(invalid="ignore"):
+            far = np.linalg.norm(centre[i] - centre[j], axis=1) > max_span_mm
+        spread = np.unique(group[i[far & (group[i] == group[j])]])  # groups holding two hands too far apart
+        pairs = pairs[~np.isin(group[pairs[:, 0]], spread)]
+    return pairs
+
+
+def hand_groups(n: int, pairs: np.ndarray) -> np.ndarray:
+    """(n,) per hand the smallest index of the hands it is joined to through `pairs` (K, 2) (itself when alone)."""
+    root = np.arange(n)
+
+    def find(k: int) -> int:
+        while root[k] != k:
+            k = int(root[k])
+        return k
+
+    for a, b in np.asarray(pairs, dtype=np.int64).reshape(-1, 2):
+        ra, rb = find(int(a)), find(int(b))
+        root[max(ra, rb)] = min(ra, rb)
+    return np.array([find(k) for k in range(n)], dtype=np.int64)
 
 
 def persons_of_hands(groups: list[list[Track]], cameras: Sequence[Camera], params: AssociationParams) -> list[int]:

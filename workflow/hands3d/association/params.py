@@ -142,6 +142,9 @@ class AssociationParams(Settings, section="association"):
             raise ValueError(f"association: settings must not be negative: {bad}")
         if not 1 <= self.min_landmarks <= N_LANDMARKS:
             raise ValueError(f"association: min_landmarks must be in 1..{N_LANDMARKS}, got {self.min_landmarks}")
+        if self.pointing_alike_min_frames < 1:
+            raise ValueError(f"association: pointing_alike_min_frames must be >= 1, "
+                             f"got {self.pointing_alike_min_frames}")
         if self.pointing_alike_agreement is not None and not 0.0 <= self.pointing_alike_agreement <= 1.0:
             raise ValueError(f"association: pointing_alike_agreement must be in [0, 1] or None, "
                              f"got {self.pointing_alike_agreement}")
