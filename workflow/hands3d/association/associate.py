@@ -146,7 +146,7 @@ from hands3d.association.one_view import (
     one_view_sides,
     person_centres,
     persons_apart,
-    pointing_cosines,
+    pointing_back,
     pointing_vote,
     same_hands,
 )
@@ -251,18 +251,16 @@ def _pointed_persons(hands: list[OneViewHand], views: list[ViewDetections], ster
 
     alone: the stereo hands are all one person's, ``persons[0]`` (:func:`_one_person`). A one-view hand is then
     that person's when its forearm points back towards the median of their forearm anchors by at least
-    ``one_view_pointing_alone`` (mean cosine, :func:`hands3d.association.one_view.pointing_cosines`), the
+    ``one_view_pointing_alone`` (mean cosine, :func:`hands3d.association.one_view.pointing_back`), the
     partner's when it points at them by as much, free otherwise (None: all free)."""
     pinned = np.full(len(hands), -1)
     if alone:
         if params.one_view_pointing_alone is None or not hands:
             return pinned
-        centre = np.median(np.concatenate([a for a in stereo_anchors if len(a)]), axis=0)
         own = persons[0]
+        centre = person_centres(stereo_anchors, persons)[own]
         for k, h in enumerate(hands):
-            cos = pointing_cosines(views[h.view], h.rows, centre)
-            cos = cos[np.isfinite(cos)]
-            vote = float(cos.mean()) if cos.size else 0.0
+            vote = pointing_back(views[h.view], h.rows, centre)
             if abs(vote) >= params.one_view_pointing_alone:
                 pinned[k] = own if vote > 0 else 1 - own
         if (pinned >= 0).any():

@@ -47,6 +47,11 @@ def forearm_directions(groups: list[list[Track]]) -> tuple[np.ndarray, np.ndarra
     return direction, count
 
 
+def median_anchors(anchors: list[np.ndarray]) -> np.ndarray:
+    """(H, 3) per hand the median of its forearm anchors (F_h, 3); NaN for a hand without anchors."""
+    return np.array([np.median(a, axis=0) if len(a) else np.full(3, np.nan) for a in anchors]).reshape(len(anchors), 3)
+
+
 def pointing_alike(directions: np.ndarray, counts: np.ndarray, anchors: list[np.ndarray], min_agreement: float,
                    min_frames: int, max_span_mm: float | None) -> np.ndarray:
     """(K, 2) the pairs (i < j) of hands that point alike: each with at least `min_frames` frames (`counts` (H,)),
@@ -61,18 +66,18 @@ def pointing_alike(directions: np.ndarray, counts: np.ndarray, anchors: list[np.
     600 mm), two persons' by -1.00 to -0.40 (119 pairs); the truth's, on seeds 9000-14029: 0.32 to 1.00 and -1.00
     to -0.14."""
     n = len(anchors)
-    centre = np.array([np.median(a, axis=0) if len(a) else np.full(3, np.nan) for a in anchors]).reshape(n, 3)
+    centre = median_anchors(anchors)
     i, j = np.triu_indices(n, 1)
+    span = np.linalg.norm(centre[i] - centre[j], axis=1)  # NaN for a hand without anchors
     with np.errstate(invalid="ignore"):
         alike = np.sum(directions[i] * directions[j], axis=1) >= min_agreement
         alike &= (counts[i] >= min_frames) & (counts[j] >= min_frames)
         if max_span_mm is not None:
-            alike &= np.linalg.norm(centre[i] - centre[j], axis=1) <= max_span_mm
+            alike &= span <= max_span_mm
+            far = span > max_span_mm
     pairs = np.stack([i[alike], j[alike]], axis=1)
     if max_span_mm is not None and len(pairs):
         group = hand_groups(n, pairs)
-        with np.errstate(invalid="ignore"):
-            far = np.linalg.norm(centre[i] - centre[j], axis=1) > max_span_mm
         spread = np.unique(group[i[far & (group[i] == group[j])]])  # groups holding two hands too far apart
         pairs = pairs[~np.isin(group[pairs[:, 0]], spread)]
     return pairs
@@ -211,7 +216,7 @@ def persons_together(anchors: list[np.ndarray], presence: np.ndarray, sides: np.
     if n < 2 or n > MAX_JOINT_HANDS:
         return [int(p) for p in initial]
     weight = np.array([len(a) for a in anchors], dtype=np.float64)
-    centre = np.array([np.median(a, axis=0) if len(a) else np.full(3, np.nan) for a in anchors])  # (H, 3)
+    centre = median_anchors(anchors)
     known = np.isfinite(centre).all(axis=1)
     weight = np.where(known, weight, 0.0)
     centre = np.where(known[:, None], centre, 0.0)

@@ -281,7 +281,17 @@ def pointing_votes(view: ViewDetections, rows: np.ndarray, centre: dict[int, np.
 
 def pointing_vote(view: ViewDetections, rows: np.ndarray, centre: dict[int, np.ndarray]) -> float:
     """The mean of :func:`pointing_votes` over a hand's detections (0 where none is known)."""
-    votes = pointing_votes(view, rows, centre)
+    return _known_mean(pointing_votes(view, rows, centre))
+
+
+def pointing_back(view: ViewDetections, rows: np.ndarray, point: np.ndarray) -> float:
+    """The mean of :func:`pointing_cosines` towards `point` (3,) over a hand's detections (0 where none is known):
+    > 0 where its forearm points back towards the point, < 0 where it points at it."""
+    return _known_mean(pointing_cosines(view, rows, point))
+
+
+def _known_mean(votes: np.ndarray) -> float:
+    """The mean of the finite values of (R,) `votes`, 0 without any."""
     votes = votes[np.isfinite(votes)]
     return float(votes.mean()) if votes.size else 0.0
 
