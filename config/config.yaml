@@ -120,6 +120,10 @@ landmarks:
                          # look larger to the palm detector): recall -2 to +16 points (median +3) on the ten
                          # sessions of README "Measured", MediaPipe time x2.3; 1: the whole frame at once
   tile_overlap: 0.25     # overlap of neighbouring tiles, fraction of the frame width (wider than a hand)
+  duplicate_max_palms: 0.75    # two fits of one frame within this many palm lengths (median landmark distance)
+  duplicate_min_world_agreement: 0.5    # whose MediaPipe world landmarks agree this much (median bone-direction
+                                        # dot product) are one hand fitted twice: the higher handedness score is
+                                        # kept (within half a palm: always); null: only within half a palm
 
 # Cross-view and over-time hand association (results/{session}/tracks.parquet).
 # Pixels of the raw images, mm. Tuned on rendered 1280x720 dyadic sessions.

@@ -54,11 +54,64 @@ def test_tile_detections_drop_cut_hands_and_keep_a_hand_seen_twice_once():
     whole_right = _detection(1000, 300, 0.8)  # the same hand as `cut`? no: elsewhere, tile 1
     at_border = _detection(5, 500, 0.7)  # touches the frame's border, not an inner edge: kept
     detections = [*whole_in_both, cut, whole_right, at_border]
-    kept = merge_tile_detections(detections, [0, 1, 0, 1, 0], boxes, 1280)
+    params = LandmarkParams()
+    kept = merge_tile_detections(detections, [0, 1, 0, 1, 0], boxes, 1280, params)
     assert [float(d["handedness_score"][0]) for d in kept] == [0.95, 0.8, 0.7]  # best first, duplicate gone
     # the left tile's inner edge is at x = 800 - margin; tile 1's at x = 480 + margin
-    assert merge_tile_detections([_detection(470, 300, 0.9)], [1], boxes, 1280) == []
-    assert len(merge_tile_detections([_detection(470, 300, 0.9)], [0], boxes, 1280)) == 1
+    assert merge_tile_detections([_detection(470, 300, 0.9)], [1], boxes, 1280, params) == []
+    assert len(merge_tile_detections([_detection(470, 300, 0.9)], [0], boxes, 1280, params)) == 1
+
+
+def _fit(dx: float, turned: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """One hand's (21, 2) pixels on a 100 px palm, shifted by `dx` px, and its (21, 3) world landmarks (the same
+    shape for every fit; `turned`: the hand turned by 90 degrees about the viewing axis)."""
+    rng = np.random.default_rng(3)
+    world = rng.normal(0.0, 0.03, (21, 3))
+    world[9] = world[0] + (0.0, -0.09, 0.0)
+    if turned:
+        world = world @ np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]).T
+    pixels = np.stack([600.0 + dx + 1000.0 * world[:, 0], 400.0 + 1000.0 * world[:, 1]], axis=-1)
+    pixels[:, 0] = 600.0 + dx + np.linspace(-40, 40, 21)
+    pixels[:, 1] = 400.0 - np.linspace(0, 100, 21)
+    pixels[0], pixels[9] = (600.0 + dx, 400.0), (600.0 + dx, 300.0)  # palm: 100 px
+    return pixels, world
+
+
+@pytest.mark.parametrize("dx, turned, max_palms, agreement, second_is_duplicate", [
+    (30.0, True, 0.75, 0.5, True),     # within half a palm: one hand, whatever the world landmarks say
+    (60.0, False, 0.75, 0.5, True),    # 0.6 palm apart, the same shape turned the same way: one hand twice
+    (60.0, True, 0.75, 0.5, False),    # 0.6 palm apart, turned apart: two touching hands
+    (60.0, False, 0.75, None, False),  # ... without the world test: only within half a palm
+    (90.0, False, 0.75, 0.5, False),   # 0.9 palm apart: beyond the limit
+    (90.0, False, 1.0, 0.5, True),     # ... within a wider one
+])
+def test_duplicate_fits_are_one_hand_fitted_twice(dx, turned, max_palms, agreement, second_is_duplicate):
+    from hands3d.detection.hands import duplicate_fits
+
+    first, world_first = _fit(0.0)
+    second, world_second = _fit(dx, turned)
+    pixels, world = np.stack([second, first]), np.stack([world_second, world_first])
+    duplicate = duplicate_fits(pixels, world, np.array([0.7, 0.9]), max_palms, agreement)
+    assert duplicate.tolist() == [second_is_duplicate, False]  # the higher score is kept
+    duplicate = duplicate_fits(pixels, world, np.array([0.9, 0.7]), max_palms, agreement)
+    assert duplicate.tolist() == [False, second_is_duplicate]
+
+
+def test_duplicate_fits_without_world_landmarks_merge_within_half_a_palm_only():
+    from hands3d.detection.hands import duplicate_fits
+
+    pixels = np.stack([_fit(0.0)[0], _fit(60.0)[0], _fit(20.0)[0]])
+    world = np.full((3, 21, 3), np.nan)
+    assert duplicate_fits(pixels, world, np.array([0.9, 0.8, 0.7]), 0.75, 0.5).tolist() == [False, False, True]
+    assert duplicate_fits(pixels[:1], world[:1], np.array([0.9]), 0.75, 0.5).tolist() == [False]
+
+
+def test_duplicate_settings_out_of_range_are_refused():
+    with pytest.raises(ValueError, match="duplicate_max_palms"):
+        LandmarkParams(duplicate_max_palms=0.4)
+    with pytest.raises(ValueError, match="duplicate_min_world_agreement"):
+        LandmarkParams(duplicate_min_world_agreement=1.5)
+    assert LandmarkParams(duplicate_min_world_agreement=None).duplicate_min_world_agreement is None
 
 
 @pytest.mark.slow

@@ -121,6 +121,8 @@ properties:
       progress_every: {type: integer, minimum: 1, default: 50}
       tiles: {type: integer, minimum: 1, maximum: 8, default: 2}
       tile_overlap: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.25}
+      duplicate_max_palms: {type: number, minimum: 0.5, default: 0.75}
+      duplicate_min_world_agreement: {type: [number, "null"], minimum: -1, maximum: 1, default: 0.5}
     additionalProperties: false
   association:
     type: object

@@ -5,6 +5,9 @@ pixels wide there. With `tiles` > 1 each frame is instead cut into that many ove
 run by its own MediaPipe instance (its own tracking over time): a hand is larger to the detector. A detection
 that touches a tile's inner edge is a cut hand and is dropped (the neighbouring tile, overlapping by
 `tile_overlap` of the frame width, sees it whole); the same hand found by two tiles is kept once.
+
+One MediaPipe instance, or two tiles, can also fit one hand twice in a frame: two fits a fraction of a palm apart
+(:func:`duplicate_fits`). Only the one with the higher handedness score is kept.
 """
 
 from __future__ import annotations
@@ -21,11 +24,14 @@ import pandas as pd
 
 from hands3d.io.tables import conform, empty_table
 from hands3d.io.video import iter_frames, probe_video
+from hands3d.nanstats import nanmedian_last
 from hands3d.settings import Settings
-from hands3d.skeleton import N_LANDMARKS
+from hands3d.skeleton import BONES, N_LANDMARKS
 
 log = logging.getLogger(__name__)
 
+#: fits of one frame nearer than this many palm lengths (median landmark distance) are one hand
+SAME_HAND_PALMS = 0.5
 
 
 @dataclass(frozen=True)
@@ -41,12 +47,24 @@ class LandmarkParams(Settings, section="landmarks"):
     progress_every: int = 50  # frames between progress lines in the log
     tiles: int = 2  # overlapping columns the frame is cut into, each its own MediaPipe instance; 1: whole frame
     tile_overlap: float = 0.25  # overlap of neighbouring tiles, as a fraction of the frame width
+    # two fits of one frame within this many palm lengths (median landmark distance) whose world landmarks agree
+    # at least this much (median bone-direction dot product) are one hand fitted twice (within half a palm:
+    # always); None: only within half a palm
+    duplicate_max_palms: float = 0.75
+    duplicate_min_world_agreement: float | None = 0.5
 
     def __post_init__(self) -> None:
         if self.tiles < 1:
             raise ValueError(f"landmarks.tiles must be >= 1, got {self.tiles}")
         if not 0.0 < self.tile_overlap < 1.0:
             raise ValueError(f"landmarks.tile_overlap must be between 0 and 1, got {self.tile_overlap}")
+        if self.duplicate_max_palms < SAME_HAND_PALMS:
+            raise ValueError(f"landmarks.duplicate_max_palms must be >= {SAME_HAND_PALMS} (fits nearer are always one "
+                             f"hand), got {self.duplicate_max_palms}")
+        agreement = self.duplicate_min_world_agreement
+        if agreement is not None and not -1.0 <= agreement <= 1.0:
+            raise ValueError(f"landmarks.duplicate_min_world_agreement must be between -1 and 1 (or null), got "
+                             f"{agreement}")
 
 
 
@@ -68,32 +86,70 @@ def tile_boxes(width: int, height: int, tiles: int, overlap: float) -> list[tupl
     return [(int(x0), 0, int(tile_width), height) for x0 in starts]
 
 
-def merge_tile_detections(detections: list[dict[str, np.ndarray]], tile_of: Sequence[int],
-                          boxes: Sequence[tuple[int, int, int, int]], width: int,
-                          margin_px: float = 8.0) -> list[dict[str, np.ndarray]]:
-    """The detections of one frame from several tiles, as one frame's detections.
+def duplicate_fits(pixels: np.ndarray, world: np.ndarray, score: np.ndarray, max_palms: float,
+                   min_world_agreement: float | None) -> np.ndarray:
+    """(D,) bool: which of one frame's D fits are a second fit of a hand another fit already holds.
 
-    detections: per detection the columns of one hand (21 rows each, x, y already in frame pixels);
-    tile_of: the tile each came from. A detection with a landmark within `margin_px` of an inner edge of
-    its tile (one that is not the frame's border) is dropped; of detections whose landmarks lie within half
-    a palm length (wrist to middle-finger MCP, median over landmarks) of each other, the one with the
-    higher handedness score is kept. Returns the kept detections, best first.
+    pixels: (D, 21, 2) image landmarks (px); world: (D, 21, 3) MediaPipe's world landmarks (NaN: none); score:
+    (D,) handedness scores. In order of decreasing score, a fit is a duplicate of a kept one when their median
+    landmark distance is below :data:`SAME_HAND_PALMS` of its palm length (wrist to middle-finger MCP), or below
+    `max_palms` of it while their world landmarks agree at least `min_world_agreement` (median over the 20 bones of
+    the dot product of their directions; fits without world landmarks never agree). Two fits of one hand a fraction
+    of a palm apart see the same shape turned the same way; two touching hands are shaped or turned apart. On
+    rendered sessions (seeds 13000-14029), of the pairs of fits 0.5-0.75 palm apart, 667 of the 775 pairs on one
+    true hand agree by 0.5 or more, 36 of the 133 on two (README, "Scenario benchmark").
     """
-    kept: list[dict[str, np.ndarray]] = []
-    kept_xy: list[np.ndarray] = []
-    order = np.argsort([-float(d["handedness_score"][0]) for d in detections], kind="stable")
-    for i in order:
-        d = detections[i]
-        x0, _, w, _ = boxes[tile_of[i]]
+    pixels = np.asarray(pixels, dtype=np.float64)
+    n = len(pixels)
+    duplicate = np.zeros(n, dtype=bool)
+    if n < 2:
+        return duplicate
+    palm = np.linalg.norm(pixels[:, 0] - pixels[:, 9], axis=-1)  # (D,)
+    apart = nanmedian_last(np.linalg.norm(pixels[:, None] - pixels[None], axis=-1))  # (D, D)
+    one_hand = apart < SAME_HAND_PALMS * palm[:, None]  # row: the candidate's own palm
+    if min_world_agreement is not None:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            bones = world[:, BONES[:, 1]] - world[:, BONES[:, 0]]  # (D, 20, 3)
+            bones = bones / np.linalg.norm(bones, axis=-1, keepdims=True)
+        agree = nanmedian_last(np.einsum("ibx,jbx->ijb", bones, bones))  # (D, D), NaN without world
+        with np.errstate(invalid="ignore"):
+            one_hand |= (apart < max_palms * palm[:, None]) & (agree >= min_world_agreement)
+    kept: list[int] = []
+    for i in np.argsort(-np.asarray(score, dtype=np.float64), kind="stable"):
+        if any(one_hand[i, k] for k in kept):
+            duplicate[i] = True
+        else:
+            kept.append(int(i))
+    return duplicate
+
+
+def merge_tile_detections(detections: list[dict[str, np.ndarray]], tile_of: Sequence[int],
+                          boxes: Sequence[tuple[int, int, int, int]], width: int, params: LandmarkParams,
+                          margin_px: float = 8.0) -> list[dict[str, np.ndarray]]:
+    """The detections of one frame from several tiles (or the whole frame as one tile), as one frame's detections.
+
+    detections: per detection the columns of one hand (21 rows each, x, y already in frame pixels; wx, wy, wz
+    optional); tile_of: the tile each came from. A detection with a landmark within `margin_px` of an inner edge of
+    its tile (one that is not the frame's border) is dropped; of the others, a second fit of a hand already kept
+    (:func:`duplicate_fits`, within ``params.duplicate_max_palms``) is dropped: the one with the higher handedness
+    score is kept. Returns the kept detections, best first.
+    """
+    whole = []
+    for d, t in zip(detections, tile_of):
+        x0, _, w, _ = boxes[t]
         if (x0 > 0 and d["x"].min() < x0 + margin_px) or (x0 + w < width and d["x"].max() > x0 + w - margin_px):
             continue  # cut by the tile's inner edge
-        xy = np.stack([d["x"], d["y"]], axis=-1)
-        palm = float(np.linalg.norm(xy[0] - xy[9]))
-        if any(np.median(np.linalg.norm(xy - other, axis=-1)) < 0.5 * palm for other in kept_xy):
-            continue  # the same hand, seen by another tile too
-        kept.append(d)
-        kept_xy.append(xy)
-    return kept
+        whole.append(d)
+    if not whole:
+        return []
+    score = np.array([float(d["handedness_score"][0]) for d in whole])
+    pixels = np.stack([np.stack([d["x"], d["y"]], axis=-1) for d in whole])
+    world = np.stack([np.stack([d[k] for k in ("wx", "wy", "wz")], axis=-1) if "wx" in d
+                      else np.full((N_LANDMARKS, 3), np.nan) for d in whole])
+    duplicate = duplicate_fits(pixels, world, score, params.duplicate_max_palms,
+                               params.duplicate_min_world_agreement)
+    order = np.argsort(-score, kind="stable")
+    return [whole[i] for i in order if not duplicate[i]]
 
 
 def extract_landmarks(video: str | Path, params: LandmarkParams, max_frames: int | None = None,
@@ -128,14 +184,9 @@ def extract_landmarks(video: str | Path, params: LandmarkParams, max_frames: int
             n_frames = frame_index + 1
             if frames is not None and frame_index not in frames:
                 continue
-            if len(boxes) == 1:
-                result = instances[0].process(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
-                if result.multi_hand_landmarks:
-                    chunks.append(_frame_rows(frame_index, result, width, height, params.mirrored))
-            else:
-                rows = _tiled_frame_rows(frame_index, bgr, instances, boxes, params.mirrored)
-                if rows is not None:
-                    chunks.append(rows)
+            rows = _tiled_frame_rows(frame_index, bgr, instances, boxes, params)
+            if rows is not None:
+                chunks.append(rows)
             if n_frames % params.progress_every == 0:
                 elapsed = time.perf_counter() - start
                 log.info("%s: %d/%d frames, %.1f frames/s", video, n_frames, info.frame_count, n_frames / elapsed)
@@ -165,22 +216,23 @@ def extract_landmarks(video: str | Path, params: LandmarkParams, max_frames: int
 
 
 def _tiled_frame_rows(frame: int, bgr: np.ndarray, instances: Sequence[Any], boxes: Sequence[tuple[int, int, int, int]],
-                      mirrored: bool) -> dict[str, np.ndarray] | None:
-    """Columns for one frame's (BGR) detections over all tiles (module docstring); None: none."""
+                      params: LandmarkParams) -> dict[str, np.ndarray] | None:
+    """Columns for one frame's (BGR) detections over all tiles (one tile: the whole frame), duplicates merged
+    (module docstring); None: none."""
     detections: list[dict[str, np.ndarray]] = []
     tile_of: list[int] = []
     for t, ((x0, y0, w, h), hands) in enumerate(zip(boxes, instances)):
         result = hands.process(cv2.cvtColor(bgr[y0:y0 + h, x0:x0 + w], cv2.COLOR_BGR2RGB))  # a new, contiguous tile
         if not result.multi_hand_landmarks:
             continue
-        rows = _frame_rows(frame, result, w, h, mirrored)
+        rows = _frame_rows(frame, result, w, h, params.mirrored)
         rows["x"] = rows["x"] + x0
         rows["y"] = rows["y"] + y0
         rows["z"] = rows["z"] * (w / bgr.shape[1])  # MediaPipe's z has the scale of x / image width
         for d in range(len(result.multi_hand_landmarks)):
             detections.append({k: v[d * N_LANDMARKS:(d + 1) * N_LANDMARKS] for k, v in rows.items()})
             tile_of.append(t)
-    kept = merge_tile_detections(detections, tile_of, boxes, bgr.shape[1])
+    kept = merge_tile_detections(detections, tile_of, boxes, bgr.shape[1], params)
     if not kept:
         return None
     for d, columns in enumerate(kept):
