@@ -96,8 +96,8 @@ def duplicate_fits(pixels: np.ndarray, world: np.ndarray, score: np.ndarray, max
     `max_palms` of it while their world landmarks agree at least `min_world_agreement` (median over the 20 bones of
     the dot product of their directions; fits without world landmarks never agree). Two fits of one hand a fraction
     of a palm apart see the same shape turned the same way; two touching hands are shaped or turned apart. On
-    rendered sessions (seeds 13000-14029), of the pairs of fits 0.5-0.75 palm apart, 667 of the 775 pairs on one
-    true hand agree by 0.5 or more, 36 of the 133 on two (README, "Scenario benchmark").
+    rendered sessions (seeds 13000-14029), of the pairs of fits 0.5-0.75 palm apart, 666 of the 775 pairs on one
+    true hand agree by 0.5 or more, 34 of the 133 on two (README, "Scenario benchmark").
     """
     pixels = np.asarray(pixels, dtype=np.float64)
     n = len(pixels)
