@@ -70,9 +70,7 @@ def _fit(dx: float, turned: bool = False) -> tuple[np.ndarray, np.ndarray]:
     world[9] = world[0] + (0.0, -0.09, 0.0)
     if turned:
         world = world @ np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]).T
-    pixels = np.stack([600.0 + dx + 1000.0 * world[:, 0], 400.0 + 1000.0 * world[:, 1]], axis=-1)
-    pixels[:, 0] = 600.0 + dx + np.linspace(-40, 40, 21)
-    pixels[:, 1] = 400.0 - np.linspace(0, 100, 21)
+    pixels = np.stack([600.0 + dx + np.linspace(-40, 40, 21), 400.0 - np.linspace(0, 100, 21)], axis=-1)
     pixels[0], pixels[9] = (600.0 + dx, 400.0), (600.0 + dx, 300.0)  # palm: 100 px
     return pixels, world
 
@@ -95,6 +93,66 @@ def test_duplicate_fits_are_one_hand_fitted_twice(dx, turned, max_palms, agreeme
     assert duplicate.tolist() == [second_is_duplicate, False]  # the higher score is kept
     duplicate = duplicate_fits(pixels, world, np.array([0.9, 0.7]), max_palms, agreement)
     assert duplicate.tolist() == [False, second_is_duplicate]
+
+
+@pytest.mark.parametrize("dx, agreement", [(60.0, None), (90.0, 0.5)])
+def test_the_candidates_own_palm_measures_the_distance(dx, agreement):
+    from hands3d.detection.hands import duplicate_fits
+
+    kept, world = _fit(0.0)
+    kept[9] = (600.0, 200.0)  # its palm 200 px: the candidate lies within half (0.75) of that, not of its own 100 px
+    candidate, _ = _fit(dx)
+    duplicate = duplicate_fits(np.stack([kept, candidate]), np.stack([world, world]), np.array([0.9, 0.7]), 0.75,
+                               agreement)
+    assert duplicate.tolist() == [False, False]
+
+
+def test_a_fit_is_a_duplicate_of_a_kept_fit_only():
+    from hands3d.detection.hands import duplicate_fits
+
+    # 0 and 2 lie 0.8 palm apart; 1, between them, is a duplicate of 0 and so does not remove 2
+    pixels = np.stack([_fit(0.0)[0], _fit(40.0)[0], _fit(80.0)[0]])
+    duplicate = duplicate_fits(pixels, np.full((3, 21, 3), np.nan), np.array([0.9, 0.8, 0.7]), 0.75, 0.5)
+    assert duplicate.tolist() == [False, True, False]
+
+
+class _FakeHands:
+    """A MediaPipe Hands stand-in: every frame two hands (normalised centres (0.3, 0.5), (0.7, 0.5)), the second
+    with the higher score; MediaPipe's labels "Left", "Right" (selfie convention)."""
+
+    def __init__(self, duplicate: bool = False):
+        self.duplicate = duplicate
+
+    def process(self, rgb: np.ndarray):
+        from types import SimpleNamespace as NS
+
+        def hand(cx: float, cy: float):
+            points = np.c_[cx + np.linspace(-0.02, 0.02, 21), cy - np.linspace(0.0, 0.1, 21), np.linspace(0, .01, 21)]
+            return NS(landmark=[NS(x=x, y=y, z=z) for x, y, z in points])
+
+        centres = [(0.3, 0.5), (0.7, 0.5)] + ([(0.705, 0.5)] if self.duplicate else [])
+        labels = [("Left", 0.6), ("Right", 0.9), ("Right", 0.8)][:len(centres)]
+        return NS(multi_hand_landmarks=[hand(*c) for c in centres],
+                  multi_hand_world_landmarks=[hand(0.0, 0.0) for _ in centres],
+                  multi_handedness=[NS(classification=[NS(label=lab, score=sc)]) for lab, sc in labels])
+
+
+def test_one_tile_keeps_the_frames_pixels_and_numbers_detections_best_first():
+    from hands3d.detection.hands import _tiled_frame_rows, tile_boxes
+
+    bgr = np.zeros((720, 1280, 3), np.uint8)
+    params = LandmarkParams(tiles=1)
+    rows = _tiled_frame_rows(7, bgr, [_FakeHands()], tile_boxes(1280, 720, 1, 0.25), params)
+    assert rows["detection"][::21].tolist() == [0, 1]
+    assert rows["handedness_score"][::21].tolist() == [0.9, 0.6]  # best first
+    assert rows["handedness"][::21].tolist() == ["Left", "Right"]  # MediaPipe's selfie labels swapped
+    np.testing.assert_allclose(rows["x"][:21], 1280 * (0.7 + np.linspace(-0.02, 0.02, 21)))
+    np.testing.assert_allclose(rows["y"][:21], 720 * (0.5 - np.linspace(0.0, 0.1, 21)))
+    np.testing.assert_allclose(rows["z"][:21], np.linspace(0, 0.01, 21))  # one tile: MediaPipe's z unscaled
+    assert (rows["frame"] == 7).all()
+    # a third fit 6 px from the second, the same shape: one hand fitted twice, the lower score dropped
+    rows = _tiled_frame_rows(7, bgr, [_FakeHands(duplicate=True)], tile_boxes(1280, 720, 1, 0.25), params)
+    assert rows["handedness_score"][::21].tolist() == [0.9, 0.6]
 
 
 def test_duplicate_fits_without_world_landmarks_merge_within_half_a_palm_only():

@@ -100,6 +100,7 @@ def duplicate_fits(pixels: np.ndarray, world: np.ndarray, score: np.ndarray, max
     true hand agree by 0.5 or more, 34 of the 133 on two (README, "Scenario benchmark").
     """
     pixels = np.asarray(pixels, dtype=np.float64)
+    world = np.asarray(world, dtype=np.float64)
     n = len(pixels)
     duplicate = np.zeros(n, dtype=bool)
     if n < 2:
@@ -108,6 +109,8 @@ def duplicate_fits(pixels: np.ndarray, world: np.ndarray, score: np.ndarray, max
     apart = nanmedian_last(np.linalg.norm(pixels[:, None] - pixels[None], axis=-1))  # (D, D)
     one_hand = apart < SAME_HAND_PALMS * palm[:, None]  # row: the candidate's own palm
     if min_world_agreement is not None:
+        # the world landmarks as MediaPipe gives them, not turned onto each fit's ray (the pairing's
+        # mediapipe_directions needs the camera): fits within a palm lie on nearly one ray
         with np.errstate(invalid="ignore", divide="ignore"):
             bones = world[:, BONES[:, 1]] - world[:, BONES[:, 0]]  # (D, 20, 3)
             bones = bones / np.linalg.norm(bones, axis=-1, keepdims=True)
@@ -134,7 +137,7 @@ def merge_tile_detections(detections: list[dict[str, np.ndarray]], tile_of: Sequ
     (:func:`duplicate_fits`, within ``params.duplicate_max_palms``) is dropped: the one with the higher handedness
     score is kept. Returns the kept detections, best first.
     """
-    whole = []
+    whole: list[dict[str, np.ndarray]] = []
     for d, t in zip(detections, tile_of):
         x0, _, w, _ = boxes[t]
         if (x0 > 0 and d["x"].min() < x0 + margin_px) or (x0 + w < width and d["x"].max() > x0 + w - margin_px):
