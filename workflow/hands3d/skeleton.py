@@ -38,3 +38,11 @@ def link_lengths(points: np.ndarray, links: np.ndarray = BONES) -> np.ndarray:
 def bone_lengths(points: np.ndarray) -> np.ndarray:
     """(..., 21, 3) landmarks -> (..., 20) bone lengths in BONES order; NaN where an end is missing."""
     return link_lengths(points, BONES)
+
+
+def bone_directions(points: np.ndarray) -> np.ndarray:
+    """(H, 21, 3) landmarks -> (H, 20, 3) unit directions of the bones in BONES order (base -> tip); NaN where an
+    end is missing or a bone has no length."""
+    vec = points[:, BONES[:, 1]] - points[:, BONES[:, 0]]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return vec / np.linalg.norm(vec, axis=-1, keepdims=True)

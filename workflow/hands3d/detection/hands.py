@@ -26,7 +26,7 @@ from hands3d.io.tables import conform, empty_table
 from hands3d.io.video import iter_frames, probe_video
 from hands3d.nanstats import nanmedian_last
 from hands3d.settings import Settings
-from hands3d.skeleton import BONES, N_LANDMARKS
+from hands3d.skeleton import N_LANDMARKS, bone_directions
 
 log = logging.getLogger(__name__)
 
@@ -111,9 +111,7 @@ def duplicate_fits(pixels: np.ndarray, world: np.ndarray, score: np.ndarray, max
     if min_world_agreement is not None:
         # the world landmarks as MediaPipe gives them, not turned onto each fit's ray (the pairing's
         # mediapipe_directions needs the camera): fits within a palm lie on nearly one ray
-        with np.errstate(invalid="ignore", divide="ignore"):
-            bones = world[:, BONES[:, 1]] - world[:, BONES[:, 0]]  # (D, 20, 3)
-            bones = bones / np.linalg.norm(bones, axis=-1, keepdims=True)
+        bones = bone_directions(world)  # (D, 20, 3)
         agree = nanmedian_last(np.einsum("ibx,jbx->ijb", bones, bones))  # (D, D), NaN without world
         with np.errstate(invalid="ignore"):
             one_hand |= (apart < max_palms * palm[:, None]) & (agree >= min_world_agreement)

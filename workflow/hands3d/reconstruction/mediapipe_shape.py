@@ -11,7 +11,7 @@ import numpy as np
 
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.projection import undistort_normalized
-from hands3d.skeleton import BONES
+from hands3d.skeleton import bone_directions
 
 
 def rays_through_centres(pixels: np.ndarray, camera: Camera) -> np.ndarray:
@@ -31,9 +31,7 @@ def mediapipe_directions(world_m: np.ndarray, pixels: np.ndarray, camera: Camera
     as if seen along the optical axis; it is turned by the rotation taking the optical axis onto the
     ray through the hand's centre, then into the world frame. Returns (H, 20, 3), NaN where missing.
     """
-    vec = world_m[:, BONES[:, 1]] - world_m[:, BONES[:, 0]]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        d_cam = vec / np.linalg.norm(vec, axis=-1, keepdims=True)
+    d_cam = bone_directions(world_m)
     rot = rays_through_centres(pixels, camera)  # (H, 3, 3): optical axis -> ray
     d_cam = np.einsum("hxy,hby->hbx", rot, d_cam)
     return d_cam @ camera.R  # R^T d for row vectors: camera -> world
