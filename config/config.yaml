@@ -260,6 +260,10 @@ association:
   one_detection_per_view: true    # a hand holds at most one detection of a camera in a frame: where joined parts
                                   # overlap, the one nearer its own detections of the neighbouring frames stays, the
                                   # other is left free (false: the hand keeps both and the reconstruction takes one)
+  release_unpaired_views: true    # a hand-frame holding a detection of each stereo camera that do not pair (their
+                                  # landmarks do not reproject consistently) holds two hands: the view farther
+                                  # from the hand's 3D (interpolated between its consistent stereo frames) is left
+                                  # free (false: the hand keeps both)
   side_change_evidence: 5.0    # a track whose 3D hands vote this many frames for one side, then as many for the
                                # other, has passed to another hand: it is cut there (0: never); twice as many for
                                # a part between two changes

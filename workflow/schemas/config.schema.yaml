@@ -203,6 +203,7 @@ properties:
       pointing_alike_min_frames: {type: integer, minimum: 1, default: 20}
       one_view_pointing_alone: {type: [number, "null"], exclusiveMinimum: 0, maximum: 1, default: 0.3}
       one_detection_per_view: {type: boolean, default: true}
+      release_unpaired_views: {type: boolean, default: true}
       side_change_evidence: {type: number, minimum: 0, default: 5.0}
     additionalProperties: false
   triangulation:

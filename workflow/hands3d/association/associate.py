@@ -167,6 +167,7 @@ from hands3d.association.tracks import (
     stitch_tracks,
     triangulated_frames,
 )
+from hands3d.association.unpaired_views import release_unpaired_views
 from hands3d.association.views import ViewDetections, empty_tracks, load_views
 from hands3d.geometry.camera import Camera
 
@@ -450,6 +451,8 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
     if not records:
         return empty_tracks()
     obs = one_detection_per_view(records, views) if params.one_detection_per_view else held_records(records)
+    if params.release_unpaired_views:
+        obs = release_unpaired_views(obs, views, candidates)
     obs = obs.sort_values(["frame", "view", "detection"], kind="stable")
     first_seen = obs.drop_duplicates("group")["group"].to_numpy()
     renumber = {int(g): k for k, g in enumerate(first_seen)}

@@ -132,6 +132,8 @@ class AssociationParams(Settings, section="association"):
     # one pointing at them by as much the partner's (None: neither)
     one_detection_per_view: bool = True  # a hand holds at most one detection of a camera in a frame: of two, the one
     # nearer its own detections of the neighbouring frames (false: both)
+    release_unpaired_views: bool = True  # a hand-frame holding two stereo views that do not pair (landmarks not
+    # reprojecting consistently) leaves free the view farther from the hand's 3D (false: keeps both)
     side_change_evidence: float = 5.0  # votes each side a track needs to be cut where it changes side (0: off)
 
     def __post_init__(self) -> None:

@@ -1,0 +1,88 @@
+"""Two views that do not pair are two hands: a hand-frame holding both, of which the view farther from the hand's 3D
+is left free.
+
+A hand may end up holding, in one frame, a detection of each of the two stereo cameras whose landmarks do not
+reproject consistently together (fewer than ``min_landmarks`` within ``landmark_gate_px``: the candidates' fill cost
+is inf). The steps that gave them (a one-view detection attached by its image position, a one-view hand joined to a
+stereo hand) each looked at one camera. Two views that no 3D hand explains are not one hand: mostly the hand's own
+detection in one camera and, in the other, the partner's hand passing next to it while the camera does not see the
+hand itself. On development seeds 13000-16029 (120 sessions), of such hand-frames held at the end of the
+association, 70 of the detections this leaves free were another hand's, 9 the hand's own and 4 no true hand's.
+
+:func:`release_unpaired_views` leaves free, in each such hand-frame, the view whose detection lies farther (median
+landmark distance, in palm lengths of that detection) from the projection of the hand's 3D interpolated between its
+consistent stereo frames (:func:`hands3d.reconstruction.mono.predict_landmarks`). A hand without a consistent stereo
+frame keeps both: nothing says which view is its own.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+
+from hands3d.association.pairing import PALM_MCPS, StereoCandidates
+from hands3d.association.views import ViewDetections
+from hands3d.geometry.projection import project
+from hands3d.nanstats import nanmedian_last
+from hands3d.reconstruction.mono import predict_landmarks
+
+log = logging.getLogger(__name__)
+
+__all__ = ["release_unpaired_views"]
+
+
+def _rows(table: pd.DataFrame, view: ViewDetections) -> np.ndarray:
+    """(K,) the view's detection rows of the records `table` (columns frame, detection)."""
+    index = pd.Series(np.arange(len(view)), index=pd.MultiIndex.from_arrays([view.frame, view.detection]))
+    at = index.reindex(pd.MultiIndex.from_frame(table[["frame", "detection"]])).to_numpy()
+    if np.isnan(at).any():
+        raise ValueError(f"camera {view.camera.name}: records name detections it does not have")
+    return at.astype(np.int64)
+
+
+def _palm_lengths(pixels: np.ndarray) -> np.ndarray:
+    """(K, 21, 2) -> (K,) median wrist-to-MCP distance, px (NaN where unknown)."""
+    return nanmedian_last(np.linalg.norm(pixels[:, list(PALM_MCPS)] - pixels[:, :1], axis=-1))
+
+
+def release_unpaired_views(table: pd.DataFrame, views: Sequence[ViewDetections], candidates: StereoCandidates
+                           ) -> pd.DataFrame:
+    """The held records `table` (columns frame, view, detection, group; one detection of a camera per hand-frame)
+    without the detections left free (module docstring); the rows keep their order. Only the first two views
+    (the stereo pair of `candidates`) are looked at."""
+    parts = []
+    for v in (0, 1):
+        held = table[table["view"] == v]
+        parts.append(pd.DataFrame({"frame": held["frame"].to_numpy(), "group": held["group"].to_numpy(),
+                                   f"row{v}": _rows(held, views[v]), f"index{v}": held.index.to_numpy()}))
+    both = parts[0].merge(parts[1], on=["frame", "group"])
+    if both.empty or len(candidates.cost) == 0:
+        return table
+    pair = pd.Series(np.arange(len(candidates.row_a)),
+                     index=pd.MultiIndex.from_arrays([candidates.row_a, candidates.row_b]))
+    k = pair.reindex(pd.MultiIndex.from_frame(both[["row0", "row1"]])).to_numpy()
+    found = np.isfinite(k)
+    k = np.where(found, k, 0).astype(np.int64)
+    consistent = found & np.isfinite(candidates.fill_cost[k])
+    unpaired = np.flatnonzero(~consistent)
+    if unpaired.size == 0:
+        return table
+    frame, group = both["frame"].to_numpy(), both["group"].to_numpy()
+    hand, _ = predict_landmarks(frame[unpaired], group[unpaired], frame[consistent], group[consistent],
+                                candidates.points[k[consistent]])
+    off = []  # per view (U,): distance from the hand's projection, in palm lengths
+    for v in (0, 1):
+        pixels = views[v].pixels[both[f"row{v}"].to_numpy()[unpaired]]
+        distance = nanmedian_last(np.linalg.norm(project(hand, views[v].camera) - pixels, axis=-1))
+        off.append(distance / _palm_lengths(pixels))
+    off_a, off_b = off
+    decided = np.isfinite(off_a) & np.isfinite(off_b) & (off_a != off_b)
+    free_view = np.where(off_a > off_b, 0, 1)[decided]
+    at = unpaired[decided]
+    free = np.where(free_view == 0, both["index0"].to_numpy()[at], both["index1"].to_numpy()[at])
+    log.info("association: %d hand-frames held two views that do not pair: the view farther from the hand's 3D "
+             "left free in %d (the others have no consistent stereo frame)", unpaired.size, free.size)
+    return table.drop(index=free)
