@@ -263,7 +263,9 @@ association:
   release_unpaired_views: true    # a hand-frame holding a detection of each stereo camera that do not pair (their
                                   # landmarks do not reproject consistently) holds two hands: the view farther
                                   # from the hand's 3D (interpolated between its consistent stereo frames) is left
-                                  # free (false: the hand keeps both)
+                                  # free, if a consistent stereo frame of the hand lies within
+                                  # one_view_release_frames (false: the hand keeps both; true needs
+                                  # one_detection_per_view)
   side_change_evidence: 5.0    # a track whose 3D hands vote this many frames for one side, then as many for the
                                # other, has passed to another hand: it is cut there (0: never); twice as many for
                                # a part between two changes

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+import pytest
 
 from hands3d.association.pairing import stereo_candidates
 from hands3d.association.params import AssociationParams
@@ -59,7 +60,7 @@ def test_the_view_of_another_hand_is_left_free_and_the_hands_own_views_stay():
     at = cand.frame == 8
     assert not np.isfinite(cand.fill_cost[at][(view0.detection[cand.row_a[at]] == 4)
                                               & (view1.detection[cand.row_b[at]] == 4)]).any()
-    kept = release_unpaired_views(table, [view0, view1], cand)
+    kept = release_unpaired_views(table, [view0, view1], cand, max_frames=15)
 
     released = table.drop(index=kept.index)
     assert sorted(map(tuple, released[["frame", "view", "detection", "group"]].to_numpy())) == [
@@ -74,5 +75,62 @@ def test_a_hand_whose_views_all_pair_keeps_every_record():
     view1 = _view(1, [(f, 0, hand[f]) for f in range(FRAMES)])
     table = pd.DataFrame([(f, v, 0, 0) for f in range(FRAMES) for v in (0, 1)],
                          columns=["frame", "view", "detection", "group"])
-    kept = release_unpaired_views(table, [view0, view1], stereo_candidates(view0, view1, AssociationParams()))
+    kept = release_unpaired_views(table, [view0, view1], stereo_candidates(view0, view1, AssociationParams()),
+                                  max_frames=15)
     assert kept.equals(table)
+
+
+def _hand_then_two_hands(far_frame: int) -> tuple[pd.DataFrame, list[ViewDetections]]:
+    """Hand 0 in both cameras in frames 0-4, then in frame `far_frame` its own detection in camera 1 (where it
+    moved on to, 600 mm from frame 4) and, in camera 2, another hand where hand 0 was in frame 4."""
+    hand = {f: _hand(f, 0.0) for f in range(5)}
+    moved, left_behind = _hand(far_frame, 600.0), hand[4]
+    view0 = _view(0, [(f, 0, hand[f]) for f in range(5)] + [(far_frame, 0, moved)])
+    view1 = _view(1, [(f, 0, hand[f]) for f in range(5)] + [(far_frame, 0, left_behind)])
+    table = pd.DataFrame([(f, v, 0, 0) for f in [*range(5), far_frame] for v in (0, 1)],
+                         columns=["frame", "view", "detection", "group"])
+    return table, [view0, view1]
+
+
+def test_a_hand_whose_3d_is_known_only_far_away_keeps_both_views():
+    # the hand's 3D is held after its last consistent frame (4), not followed: 100 frames later it says nothing
+    # (it would release the hand's own detection, far from where the hand was)
+    for far_frame, released in ((10, [(10, 0)]), (104, [])):
+        table, views = _hand_then_two_hands(far_frame)
+        kept = release_unpaired_views(table, views, stereo_candidates(*views, AssociationParams()), max_frames=15)
+        assert sorted(map(tuple, table.drop(index=kept.index)[["frame", "view"]].to_numpy())) == released
+
+
+def test_the_distance_is_counted_in_palm_lengths_of_each_detection():
+    # in frame 5 both cameras' detections lie off the hand's 3D (held from frame 4): camera 1's by more pixels,
+    # camera 2's by more of its own (smaller) palm lengths; camera 2's is left free
+    hand = {f: _hand(f, 0.0) for f in range(5)}
+    palm = {}
+    for v in (0, 1):
+        pixels = project(hand[4], CAMERAS[v])
+        palm[v] = float(np.median(np.linalg.norm(pixels[[5, 9, 13, 17]] - pixels[0], axis=-1)))
+    shift = {0: np.array([0.0, 1.5 * palm[0]]), 1: np.array([2.0 * palm[1], 0.0])}  # unlike a 3D move
+    assert np.linalg.norm(shift[0]) > np.linalg.norm(shift[1])  # camera 1's is farther in pixels
+    views = []
+    for v in (0, 1):
+        view = _view(v, [(f, 0, hand[f]) for f in range(5)] + [(5, 0, hand[4])])
+        view.pixels[-1] += shift[v]
+        views.append(view)
+    cand = stereo_candidates(*views, AssociationParams())
+    assert np.isfinite(cand.fill_cost[:5]).all() and not np.isfinite(cand.fill_cost[5])  # frame 5 does not pair
+    table = pd.DataFrame([(f, v, 0, 0) for f in range(6) for v in (0, 1)],
+                         columns=["frame", "view", "detection", "group"])
+    kept = release_unpaired_views(table, views, cand, max_frames=15)
+    assert sorted(map(tuple, table.drop(index=kept.index)[["frame", "view"]].to_numpy())) == [(5, 1)]
+
+
+def test_a_hand_frame_with_two_detections_of_one_camera_is_refused():
+    hand = _hand(0, 0.0)
+    view0 = _view(0, [(0, 0, hand), (0, 1, hand + 5.0)])
+    view1 = _view(1, [(0, 0, hand)])
+    table = pd.DataFrame([(0, 0, 0, 0), (0, 0, 1, 0), (0, 1, 0, 0)], columns=["frame", "view", "detection", "group"])
+    with pytest.raises(ValueError, match="two detections of one camera"):
+        release_unpaired_views(table, [view0, view1], stereo_candidates(view0, view1, AssociationParams()), 15)
+    with pytest.raises(ValueError, match="needs one_detection_per_view"):
+        AssociationParams(one_detection_per_view=False)
+    AssociationParams(one_detection_per_view=False, release_unpaired_views=False)

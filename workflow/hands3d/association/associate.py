@@ -452,7 +452,7 @@ def associate(landmarks: Mapping[str, pd.DataFrame], cameras: Sequence[Camera],
         return empty_tracks()
     obs = one_detection_per_view(records, views) if params.one_detection_per_view else held_records(records)
     if params.release_unpaired_views:
-        obs = release_unpaired_views(obs, views, candidates)
+        obs = release_unpaired_views(obs, views, candidates, params.one_view_release_frames)
     obs = obs.sort_values(["frame", "view", "detection"], kind="stable")
     first_seen = obs.drop_duplicates("group")["group"].to_numpy()
     renumber = {int(g): k for k, g in enumerate(first_seen)}

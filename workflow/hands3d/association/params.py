@@ -133,7 +133,8 @@ class AssociationParams(Settings, section="association"):
     one_detection_per_view: bool = True  # a hand holds at most one detection of a camera in a frame: of two, the one
     # nearer its own detections of the neighbouring frames (false: both)
     release_unpaired_views: bool = True  # a hand-frame holding two stereo views that do not pair (landmarks not
-    # reprojecting consistently) leaves free the view farther from the hand's 3D (false: keeps both)
+    # reprojecting consistently) leaves free the view farther from the hand's 3D, known within
+    # one_view_release_frames (false: keeps both; true needs one_detection_per_view)
     side_change_evidence: float = 5.0  # votes each side a track needs to be cut where it changes side (0: off)
 
     def __post_init__(self) -> None:
@@ -144,6 +145,9 @@ class AssociationParams(Settings, section="association"):
             raise ValueError(f"association: settings must not be negative: {bad}")
         if not 1 <= self.min_landmarks <= N_LANDMARKS:
             raise ValueError(f"association: min_landmarks must be in 1..{N_LANDMARKS}, got {self.min_landmarks}")
+        if self.release_unpaired_views and not self.one_detection_per_view:
+            raise ValueError("association: release_unpaired_views needs one_detection_per_view (a hand holding one "
+                             "detection of a camera in a frame)")
         if self.pointing_alike_min_frames < 1:
             raise ValueError(f"association: pointing_alike_min_frames must be >= 1, "
                              f"got {self.pointing_alike_min_frames}")

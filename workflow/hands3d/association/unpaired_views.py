@@ -11,8 +11,10 @@ association, 70 of the detections this leaves free were another hand's, 9 the ha
 
 :func:`release_unpaired_views` leaves free, in each such hand-frame, the view whose detection lies farther (median
 landmark distance, in palm lengths of that detection) from the projection of the hand's 3D interpolated between its
-consistent stereo frames (:func:`hands3d.reconstruction.mono.predict_landmarks`). A hand without a consistent stereo
-frame keeps both: nothing says which view is its own.
+consistent stereo frames (:func:`hands3d.reconstruction.mono.predict_landmarks`). Where that says nothing, the hand
+keeps both: no consistent stereo frame within ``max_frames`` frames (the 3D beyond its ends is held, not followed:
+the association's ``one_view_release_frames``, the same limit as for a stereo hand's one-view detections), a
+detection without a palm length or a projection, or both views equally far.
 """
 
 from __future__ import annotations
@@ -48,11 +50,18 @@ def _palm_lengths(pixels: np.ndarray) -> np.ndarray:
     return nanmedian_last(np.linalg.norm(pixels[:, list(PALM_MCPS)] - pixels[:, :1], axis=-1))
 
 
-def release_unpaired_views(table: pd.DataFrame, views: Sequence[ViewDetections], candidates: StereoCandidates
-                           ) -> pd.DataFrame:
-    """The held records `table` (columns frame, view, detection, group; one detection of a camera per hand-frame)
-    without the detections left free (module docstring); the rows keep their order. Only the first two views
-    (the stereo pair of `candidates`) are looked at."""
+def release_unpaired_views(table: pd.DataFrame, views: Sequence[ViewDetections], candidates: StereoCandidates,
+                           max_frames: int) -> pd.DataFrame:
+    """The held records `table` (columns frame, view, detection, group: (R,) each; at most one detection of a camera
+    per hand-frame) without the detections left free (module docstring); the rows keep their order.
+
+    views: the cameras' detections, the first two the stereo pair of `candidates` (the only views looked at);
+    candidates: their pairs (:func:`hands3d.association.pairing.stereo_candidates`); max_frames: the farthest a
+    consistent stereo frame of the hand may lie from the hand-frame to decide it."""
+    twice = table[table["view"] < 2].duplicated(["frame", "view", "group"])
+    if twice.any():
+        raise ValueError("release_unpaired_views: a hand holds two detections of one camera in a frame (it needs "
+                         "one_detection_per_view)")
     parts = []
     for v in (0, 1):
         held = table[table["view"] == v]
@@ -71,18 +80,19 @@ def release_unpaired_views(table: pd.DataFrame, views: Sequence[ViewDetections],
     if unpaired.size == 0:
         return table
     frame, group = both["frame"].to_numpy(), both["group"].to_numpy()
-    hand, _ = predict_landmarks(frame[unpaired], group[unpaired], frame[consistent], group[consistent],
-                                candidates.points[k[consistent]])
-    off = []  # per view (U,): distance from the hand's projection, in palm lengths
+    hand, frames_away = predict_landmarks(frame[unpaired], group[unpaired], frame[consistent], group[consistent],
+                                          candidates.points[k[consistent]])  # (U, 21, 3), (U,)
+    off = []  # per view (U,): distance of its detection from the hand's projection, in palm lengths
     for v in (0, 1):
         pixels = views[v].pixels[both[f"row{v}"].to_numpy()[unpaired]]
         distance = nanmedian_last(np.linalg.norm(project(hand, views[v].camera) - pixels, axis=-1))
-        off.append(distance / _palm_lengths(pixels))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            off.append(distance / _palm_lengths(pixels))
     off_a, off_b = off
-    decided = np.isfinite(off_a) & np.isfinite(off_b) & (off_a != off_b)
+    decided = (frames_away <= max_frames) & np.isfinite(off_a) & np.isfinite(off_b) & (off_a != off_b)
     free_view = np.where(off_a > off_b, 0, 1)[decided]
     at = unpaired[decided]
     free = np.where(free_view == 0, both["index0"].to_numpy()[at], both["index1"].to_numpy()[at])
     log.info("association: %d hand-frames held two views that do not pair: the view farther from the hand's 3D "
-             "left free in %d (the others have no consistent stereo frame)", unpaired.size, free.size)
+             "left free in %d (in the others nothing said which)", unpaired.size, free.size)
     return table.drop(index=free)
