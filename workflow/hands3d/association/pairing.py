@@ -19,6 +19,12 @@ from hands3d.skeleton import N_LANDMARKS
 PALM_MCPS = (5, 9, 13, 17)
 
 
+def palm_lengths(points: np.ndarray) -> np.ndarray:
+    """(..., 21, d) landmarks (mm or px) -> (...) the palm's length: the median distance from the wrist to the four
+    finger MCPs (NaN-aware; NaN where none is known)."""
+    return nanmedian_last(np.linalg.norm(points[..., PALM_MCPS, :] - points[..., :1, :], axis=-1))
+
+
 @dataclass(frozen=True)
 class StereoCandidates:
     """Every (camera-1 detection, camera-2 detection) pair of the same frame, triangulated.
@@ -110,7 +116,7 @@ def stereo_candidates(view_a: ViewDetections, view_b: ViewDetections, params: As
     error = result.reprojection_error_px.reshape(n, N_LANDMARKS)
     with np.errstate(invalid="ignore"):
         n_good = np.sum(error <= params.landmark_gate_px, axis=1)
-    palm = nanmedian_last(np.linalg.norm(points[:, PALM_MCPS] - points[:, :1], axis=-1))
+    palm = palm_lengths(points)
     median_error = nanmedian_last(np.where(np.isfinite(error), error, np.nan))
     consistent = (n_good >= params.min_landmarks) & np.isfinite(median_error)
     fill_cost = np.where(consistent, median_error, np.inf)

@@ -25,7 +25,7 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from hands3d.association.pairing import PALM_MCPS, StereoCandidates
+from hands3d.association.pairing import StereoCandidates, palm_lengths
 from hands3d.association.views import ViewDetections
 from hands3d.geometry.projection import project
 from hands3d.nanstats import nanmedian_last
@@ -43,11 +43,6 @@ def _rows(table: pd.DataFrame, view: ViewDetections) -> np.ndarray:
     if np.isnan(at).any():
         raise ValueError(f"camera {view.camera.name}: records name detections it does not have")
     return at.astype(np.int64)
-
-
-def _palm_lengths(pixels: np.ndarray) -> np.ndarray:
-    """(K, 21, 2) -> (K,) median wrist-to-MCP distance, px (NaN where unknown)."""
-    return nanmedian_last(np.linalg.norm(pixels[:, list(PALM_MCPS)] - pixels[:, :1], axis=-1))
 
 
 def release_unpaired_views(table: pd.DataFrame, views: Sequence[ViewDetections], candidates: StereoCandidates,
@@ -87,7 +82,7 @@ def release_unpaired_views(table: pd.DataFrame, views: Sequence[ViewDetections],
         pixels = views[v].pixels[both[f"row{v}"].to_numpy()[unpaired]]
         distance = nanmedian_last(np.linalg.norm(project(hand, views[v].camera) - pixels, axis=-1))
         with np.errstate(divide="ignore", invalid="ignore"):
-            off.append(distance / _palm_lengths(pixels))
+            off.append(distance / palm_lengths(pixels))
     off_a, off_b = off
     decided = (frames_away <= max_frames) & np.isfinite(off_a) & np.isfinite(off_b) & (off_a != off_b)
     free_view = np.where(off_a > off_b, 0, 1)[decided]
