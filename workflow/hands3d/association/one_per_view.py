@@ -19,7 +19,7 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-from hands3d.association.views import ViewDetections
+from hands3d.association.views import ViewDetections, detection_rows
 from hands3d.nanstats import nanmedian_last
 
 log = logging.getLogger(__name__)
@@ -44,15 +44,10 @@ def one_detection_per_view(records: Sequence[tuple[int, int, int, int]], views: 
     if not twice.any():
         return table
     own_of = dict(tuple(table[~twice].groupby(["view", "group"])))  # each hand's single detections per camera
-    row_of = [pd.Series(np.arange(len(view)), index=pd.MultiIndex.from_arrays([view.frame, view.detection]))
-              for view in views]
 
     def pixels(v: int, rows: pd.DataFrame) -> np.ndarray:
-        """(K, 21, 2) the pixels of camera v's detections (frame, detection) in `rows`."""
-        at = row_of[v].reindex(pd.MultiIndex.from_frame(rows[["frame", "detection"]])).to_numpy()
-        if np.isnan(at).any():
-            raise ValueError(f"camera {views[v].camera.name}: records name detections it does not have")
-        return views[v].pixels[at.astype(np.int64)]
+        """(K, 21, 2) the pixels of camera v's detections (frame, detection) in `rows` (a few hand-frames)."""
+        return views[v].pixels[detection_rows(views[v], rows)]
 
     drop: list[int] = []
     for (frame, v, group), rows in table[twice].groupby(["frame", "view", "group"], sort=False):

@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 
 from hands3d.association.pairing import StereoCandidates, palm_lengths
-from hands3d.association.views import ViewDetections
+from hands3d.association.views import ViewDetections, detection_rows
 from hands3d.geometry.projection import project
 from hands3d.nanstats import nanmedian_last
 from hands3d.reconstruction.mono import predict_landmarks
@@ -34,15 +34,6 @@ from hands3d.reconstruction.mono import predict_landmarks
 log = logging.getLogger(__name__)
 
 __all__ = ["release_unpaired_views"]
-
-
-def _rows(table: pd.DataFrame, view: ViewDetections) -> np.ndarray:
-    """(K,) the view's detection rows of the records `table` (columns frame, detection)."""
-    index = pd.Series(np.arange(len(view)), index=pd.MultiIndex.from_arrays([view.frame, view.detection]))
-    at = index.reindex(pd.MultiIndex.from_frame(table[["frame", "detection"]])).to_numpy()
-    if np.isnan(at).any():
-        raise ValueError(f"camera {view.camera.name}: records name detections it does not have")
-    return at.astype(np.int64)
 
 
 def release_unpaired_views(table: pd.DataFrame, views: Sequence[ViewDetections], candidates: StereoCandidates,
@@ -61,7 +52,7 @@ def release_unpaired_views(table: pd.DataFrame, views: Sequence[ViewDetections],
     for v in (0, 1):
         held = table[table["view"] == v]
         parts.append(pd.DataFrame({"frame": held["frame"].to_numpy(), "group": held["group"].to_numpy(),
-                                   f"row{v}": _rows(held, views[v]), f"index{v}": held.index.to_numpy()}))
+                                   f"row{v}": detection_rows(views[v], held), f"index{v}": held.index.to_numpy()}))
     both = parts[0].merge(parts[1], on=["frame", "group"])
     if both.empty or len(candidates.cost) == 0:
         return table

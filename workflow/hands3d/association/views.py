@@ -44,6 +44,16 @@ class ViewDetections:
         return np.arange(lo, hi)
 
 
+def detection_rows(view: ViewDetections, records: pd.DataFrame) -> np.ndarray:
+    """(K,) the view's row of each detection of `records` (columns frame, detection; K rows); a ValueError naming the
+    camera when one is not among the view's detections."""
+    index = pd.Series(np.arange(len(view)), index=pd.MultiIndex.from_arrays([view.frame, view.detection]))
+    at = index.reindex(pd.MultiIndex.from_frame(records[["frame", "detection"]])).to_numpy()
+    if np.isnan(at).any():
+        raise ValueError(f"camera {view.camera.name}: records name detections it does not have")
+    return at.astype(np.int64)
+
+
 def empty_tracks() -> pd.DataFrame:
     """An empty tracks table with the documented columns and dtypes."""
     return empty_table("tracks")
