@@ -8,6 +8,7 @@ from hands3d.handframes import stack_points
 from hands3d.io.session import load_session
 from hands3d.io.tables import read_metadata, read_table, write_json
 from hands3d.logs import log_to_file
+from hands3d.reconstruction.sides import tracks_with_final_sides
 
 log_to_file(snakemake.log[0])
 session = load_session(snakemake)
@@ -18,13 +19,15 @@ hands3d = read_table(snakemake.input.hands3d, "hands3d")
 raw = read_table(snakemake.input.hands3d_raw, "hands3d")  # before temporal smoothing
 metrics = raw_metrics = None
 tracks = read_table(snakemake.input.tracks, "tracks")
+# each hand's side as decided from its final 3D hands, for the tracks' own identity
+final = tracks_with_final_sides(tracks, hands3d, f"{snakemake.input.hands3d} against {snakemake.input.tracks}")
 if snakemake.input.ground_truth:
     truth = read_table(snakemake.input.ground_truth[0], "ground_truth")
     oracle = associate_oracle(session.landmarks, session.cameras, truth)  # each detection's true hand
     detected = detected_by_oracle(oracle, stack_points(truth, ["frame", "person", "side"]).keys)
     metrics = evaluate(hands3d, truth, session.cameras, match_threshold=params.match_threshold, detected=detected)
     metrics.update(identity_pairing_metrics(oracle, tracks))
-    metrics.update(track_identity_metrics(oracle, tracks))
+    metrics.update(track_identity_metrics(oracle, final))
     raw_metrics = evaluate(raw, truth, session.cameras, match_threshold=params.match_threshold)
 summary = session_summary(session.name, session.landmarks, frames, tracks,
                           hands3d, metrics, raw, raw_metrics)
