@@ -14,9 +14,11 @@ from hands3d.analysis.scenario_benchmark import (
     distribution,
     evaluation_table,
     event_distribution,
+    machine_description,
     markdown,
     parse_seeds,
     session_events,
+    write_outputs,
 )
 
 
@@ -62,6 +64,21 @@ def test_distribution_leaves_nan_out_and_p10_interpolates():
     assert table.loc["recall", "n"] == 3
     assert table.loc["recall", "p10"] == pytest.approx(0.7 + 0.2 * 0.1)  # linear between 0.7 and 0.8
     assert table.loc["recall", "worst_session"] == "c"
+
+
+def test_the_table_names_the_machine_it_was_measured_on(tmp_path):
+    """The same seeds and code give other figures on another CPU: the table's first line says where."""
+    from importlib.metadata import version
+
+    rows = pd.DataFrame({"session": ["seed1", "seed2"], "recall": [0.9, 0.7]})
+    write_outputs(tmp_path, rows, pd.DataFrame(columns=["session", "kind"]), machine="Test CPU, 2 CPUs")
+    text = (tmp_path / "benchmark_table.md").read_text()
+    assert text.splitlines()[0] == "Machine: Test CPU, 2 CPUs"
+    assert "| recall | 2 | 0.700 |" in text
+    described = machine_description()
+    assert described.endswith(f", mediapipe {version('mediapipe')}") and " CPUs, " in described
+    write_outputs(tmp_path, rows, pd.DataFrame(columns=["session", "kind"]))
+    assert (tmp_path / "benchmark_table.md").read_text().splitlines()[0] == f"Machine: {described}"
 
 
 def test_unreadable_evaluation_names_the_file(tmp_path):

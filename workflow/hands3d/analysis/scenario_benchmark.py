@@ -381,10 +381,33 @@ def markdown(table: pd.DataFrame, digits: int = 3) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(workdir: Path, sessions: pd.DataFrame, events: pd.DataFrame, after_frames: int = AFTER_FRAMES
-                  ) -> tuple[pd.DataFrame, pd.DataFrame]:
+def machine_description() -> str:
+    """'AMD EPYC, 2 CPUs, mediapipe 0.10.21': the CPU model (/proc/cpuinfo, else the platform's), the CPUs this
+    process may use and MediaPipe's version. The same seeds and code give other landmarks, and other metrics, on
+    another CPU (README, "Scenario benchmark"), so a table says where it was measured."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    model = ""
+    try:
+        model = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                      if line.lower().startswith("model name")), "")
+    except OSError:
+        pass
+    model = model or platform.processor() or platform.machine() or "unknown CPU"
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    try:
+        mediapipe = f"mediapipe {version('mediapipe')}"
+    except PackageNotFoundError:
+        mediapipe = "mediapipe not installed"
+    return f"{model}, {cpus} CPUs, {mediapipe}"
+
+
+def write_outputs(workdir: Path, sessions: pd.DataFrame, events: pd.DataFrame, after_frames: int = AFTER_FRAMES,
+                  machine: str | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """benchmark_sessions.tsv, benchmark_events.tsv, benchmark_table.tsv and .md into `workdir`; returns the two
-    distribution tables (all sessions, per event kind)."""
+    distribution tables (all sessions, per event kind). The .md's first line names the machine (`machine`,
+    default :func:`machine_description`)."""
     overall = distribution(sessions)
     per_event = event_distribution(events)
     sessions.to_csv(workdir / "benchmark_sessions.tsv", sep="\t", index=False, float_format="%.4g", na_rep="")
@@ -392,7 +415,7 @@ def write_outputs(workdir: Path, sessions: pd.DataFrame, events: pd.DataFrame, a
     pd.concat([overall.assign(kind="all sessions"), per_event], ignore_index=True)[
         ["kind", "metric", "n", "worst", "p10", "median", "worst_session"]].to_csv(
         workdir / "benchmark_table.tsv", sep="\t", index=False, float_format="%.4g", na_rep="")
-    text = f"All sessions ({len(sessions)}):\n\n" + markdown(overall)
+    text = f"Machine: {machine or machine_description()}\n\nAll sessions ({len(sessions)}):\n\n" + markdown(overall)
     for kind, group in per_event.groupby("kind", sort=True):
         text += f"\nEvent {kind} (its hands, from its start to {after_frames} frames after its stop):\n\n"
         text += markdown(group.drop(columns="kind"))
