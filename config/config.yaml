@@ -222,10 +222,11 @@ association:
                                  # 264 sessions of seeds 1-24, 1000-8029; README "Scenario benchmark"); 0 frames:
                                  # never, 0 palms: wherever they lie
   one_view_min_frames: 25    # detections such a hand needs
-  one_view_pair_min_frames: 5    # a one-view hand of its own whose detections pair consistently (pair cost without
-                                 # the palm's range within cross_view_gate_px, views not looking like two hands) with
-                                 # a stereo hand's lone other view in at least this many frames, and in most frames
-                                 # where that hand holds the other camera alone, is that hand (0: never)
+  one_view_pair_min_frames: 5    # a one-view hand not joined to a stereo hand whose detections pair consistently
+                                 # (pair cost without the palm's range within cross_view_gate_px, views not looking
+                                 # like two hands) with a stereo hand's lone other view in at least this many frames,
+                                 # and in most frames where that hand holds the other camera alone, is that hand
+                                 # (0: never)
   one_view_label_agreement: 0.9    # a one-view hand whose MediaPipe labels agree this much (score-weighted) counts
                                    # as confidently of that side when all hands' persons are decided together
                                    # (a person never holds two such hands of one side at once); null: never

@@ -126,6 +126,23 @@ def test_a_one_view_hand_that_pairs_with_a_stereo_hands_lone_view_is_that_hand()
     assert hands_paired_in_stereo([hand], views, cand, held, n_stereo, [0], params.cross_view_gate_px, 3)[0] == [0]
 
 
+
+def test_a_one_view_hand_joined_to_another_by_person_and_side_alone_still_joins_the_stereo_hand_it_pairs_with():
+    """The one-view hand of camera 2 (person 0's right hand, frames 30-59) was joined, by the person and side it was
+    given, to an earlier one-view hand of camera 2 (person 1's left hand, frames 0-29, never at the same time). Its
+    detections pair consistently with the stereo hand's lone camera-1 view: the pairs outrank that join (seed18011:
+    a hand's camera-1 detections joined to another one-view hand for 36 frames)."""
+    views, cand, params, held, hand, other = _split_between_tracks()
+    hands = scene(N, seed=6)
+    _, truth = render_detections(hands, seed=6, world=True)
+    key_b = detection_keys(truth, views)[1]
+    earlier = OneViewHand(1, np.flatnonzero((key_b == "1/Left") & (views[1].frame < 30)))
+    assert earlier.rows.size == 30 and not np.isin(views[1].frame[earlier.rows], views[1].frame[hand.rows]).any()
+    owners, kept = hands_paired_in_stereo([earlier, hand], views, cand, held, 1, [1, 1], params.cross_view_gate_px, 3)
+    assert owners == [1, 0]  # the earlier hand stays itself; the later one is the stereo hand's
+    assert np.array_equal(kept[1], hand.rows)
+
+
 def test_where_the_stereo_hand_already_holds_that_camera_the_one_view_detection_goes_to_no_hand():
     views, cand, params, held, hand, other = _split_between_tracks()
     # the stereo hand holds person 1's left hand's camera-2 detection in frames 30-34 (a wrong one): those frames

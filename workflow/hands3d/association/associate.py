@@ -107,9 +107,10 @@ Method, per frame ``t``:
    triangulated frames are one hand, cut where the tracker lost it and too far apart for the stitch; where the two
    hold different detections of one camera in one frame, the one with the nearer triangulated frame stays. The
    one-view hands of step 8 are then joined to a hand of their person and side by the same rule. A one-view hand
-   still of its own whose detections pair consistently with a stereo hand's lone other view in at least
-   ``one_view_pair_min_frames`` frames and in most of the frames where that hand holds the other camera alone is that
-   hand, whatever person and side it was given (:func:`hands3d.association.one_view.hands_paired_in_stereo`): two
+   not joined to a stereo hand (on its own, or joined to another one-view hand by person and side) whose detections
+   pair consistently with a stereo hand's lone other view in at least ``one_view_pair_min_frames`` frames and in
+   most of the frames where that hand holds the other camera alone is that hand, whatever person and side it was
+   given (:func:`hands3d.association.one_view.hands_paired_in_stereo`): two
    views that triangulate into one hand outrank how each was tracked.
 
 hand_id is numbered 0..n-1 in order of first appearance (frame, then camera order, then detection).

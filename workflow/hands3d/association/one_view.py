@@ -475,13 +475,15 @@ def same_hands(hands: list[OneViewHand], views: list[ViewDetections], groups: li
 def hands_paired_in_stereo(hands: list[OneViewHand], views: Sequence[ViewDetections], cand: StereoCandidates,
                            held: Sequence[tuple[int, int, int, int]], n_stereo: int, owners: Sequence[int],
                            gate_px: float, min_pairs: int) -> tuple[list[int], list[np.ndarray]]:
-    """Which stereo hand a one-view hand of its own is, by the pairs its detections make with that hand's.
+    """Which stereo hand a one-view hand not joined to a stereo hand is, by the pairs its detections make with that
+    hand's.
 
     A one-view hand is made of detections no stereo hand took, so where the stereo hand holds the other camera's
     detection alone, the two may be one hand seen by both cameras and split between two tracks (a stereo track
     released by one camera and continued by the other's one-view hand). Two views that triangulate into one hand
-    outrank how each was tracked: the one-view hand k (owners[k] == n_stereo + k, joined to no hand yet) is stereo
-    hand g's when, in at least `min_pairs` frames and in more than half of the frames where g holds the other
+    outrank how each was tracked: the one-view hand k (owners[k] >= n_stereo: joined to no stereo hand, on its own
+    or joined to another one-view hand by their person and side alone) is stereo hand g's when, in at least
+    `min_pairs` frames and in more than half of the frames where g holds the other
     camera's detection alone, that detection and k's pair consistently (candidates' ``fill_cost`` at most `gate_px`,
     the two views not looking like two hands). Of several such stereo hands, the one with the most such frames. The
     hands are taken in order, and a joined hand's detections count as g's for the next.
@@ -499,7 +501,7 @@ def hands_paired_in_stereo(hands: list[OneViewHand], views: Sequence[ViewDetecti
     alone = table[table.groupby(["group", "frame"])["view"].transform("nunique") == 1]
     index = pd.DataFrame({"row_a": cand.row_a, "row_b": cand.row_b, "k": np.arange(len(cand.row_a))})
     for k, hand in enumerate(hands):
-        if owners[k] != n_stereo + k or hand.view > 1:
+        if owners[k] < n_stereo or hand.view > 1:
             continue
         mine = pd.DataFrame({"frame": views[hand.view].frame[hand.rows], "mine": hand.rows})
         other = alone[alone["view"] == 1 - hand.view].merge(mine, on="frame")

@@ -87,9 +87,10 @@ class AssociationParams(Settings, section="association"):
     label_release_min_palms: float = 1.0  # ... and its detections lie at least this many projected palm lengths
     # (median) from the hand's 3D interpolated between its triangulated frames (0: wherever they lie)
     one_view_min_frames: int = 25  # detections such a one-view hand needs
-    one_view_pair_min_frames: int = 5  # a one-view hand of its own whose detections pair consistently (pair cost
-    # without the palm's range within cross_view_gate_px) with a stereo hand's other view in at least this many
-    # frames, and in most frames where that hand holds the other camera alone, is that hand (0: never)
+    one_view_pair_min_frames: int = 5  # a one-view hand not joined to a stereo hand whose detections pair
+    # consistently (pair cost without the palm's range within cross_view_gate_px) with a stereo hand's other view in
+    # at least this many frames, and in most frames where that hand holds the other camera alone, is that hand
+    # (0: never)
     one_view_label_agreement: float | None = 0.9  # a one-view hand whose MediaPipe labels agree this much counts
     # as confidently of that side when the persons of all hands are decided together (None: never)
     one_view_person_sizes: bool = True  # a one-view hand's person: placed with each person's hand size in turn
