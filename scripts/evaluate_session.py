@@ -8,7 +8,7 @@ from hands3d.handframes import stack_points
 from hands3d.io.session import load_session
 from hands3d.io.tables import read_metadata, read_table, write_json
 from hands3d.logs import log_to_file
-from hands3d.reconstruction.sides import tracks_with_final_sides
+from hands3d.reconstruction.final_tracks import tracks_with_final_sides
 
 log_to_file(snakemake.log[0])
 session = load_session(snakemake)

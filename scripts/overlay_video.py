@@ -3,7 +3,7 @@
 from hands3d.io.session import load_session
 from hands3d.io.tables import read_metadata, read_table
 from hands3d.logs import log_to_file
-from hands3d.reconstruction.sides import tracks_with_final_sides
+from hands3d.reconstruction.final_tracks import tracks_with_final_sides
 from hands3d.viz.overlay import OverlayParams, render_overlay
 
 log_to_file(snakemake.log[0])

@@ -2,7 +2,7 @@
 
 from hands3d.io.tables import read_metadata, read_table
 from hands3d.logs import log_to_file
-from hands3d.reconstruction.sides import tracks_with_final_sides
+from hands3d.reconstruction.final_tracks import tracks_with_final_sides
 from hands3d.viz.plots import plot_bone_lengths, plot_track_timeline, plot_wrist_trajectories
 
 log_to_file(snakemake.log[0])

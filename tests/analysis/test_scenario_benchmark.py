@@ -11,6 +11,7 @@ import pytest
 
 from hands3d.analysis.scenario_benchmark import (
     METRICS,
+    cpu_description,
     distribution,
     evaluation_table,
     event_distribution,
@@ -77,6 +78,12 @@ def test_the_table_names_the_machine_it_was_measured_on(tmp_path):
     assert "| recall | 2 | 0.700 |" in text
     described = machine_description()
     assert described.endswith(f", mediapipe {version('mediapipe')}") and " CPUs, " in described
+    cpuinfo = ("processor\t: 0\nvendor_id\t: AuthenticAMD\ncpu family\t: 26\nmodel\t\t: 2\nmodel name\t: AMD EPYC\n"
+               "stepping\t: 1\nflags\t\t: fpu sse2 avx2 fma\n\nprocessor\t: 1\nmodel name\t: Other CPU\n")
+    assert cpu_description(cpuinfo) == "AMD EPYC (family 26, model 2, stepping 1; avx2 fma)"
+    other = cpuinfo.replace("avx2 fma", "sse2 avx512f")
+    assert cpu_description(other) == "AMD EPYC (family 26, model 2, stepping 1; avx512f)"
+    assert cpu_description("processor\t: 0\nflags\t: avx2\n") == ""  # no model named: the platform's name instead
     write_outputs(tmp_path, rows, pd.DataFrame(columns=["session", "kind"]))
     assert (tmp_path / "benchmark_table.md").read_text().splitlines()[0] == f"Machine: {described}"
 

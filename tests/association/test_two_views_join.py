@@ -3,8 +3,9 @@
 - a free detection whose pair with the hand's other view "looks like two hands" (one view a mirror-image fit:
   label and world landmarks both wrong) fills the hand-frame when the pair triangulates within
   ``fill_two_hands_max_mm`` of the hand's 3D interpolated between its triangulated frames (fill_views);
-- a one-view hand of its own whose detections pair consistently with a stereo hand's lone other view is that hand
-  (``one_view_pair_min_frames``, :func:`hands3d.association.one_view.hands_paired_in_stereo`).
+- a one-view hand not joined to a stereo hand (on its own, or joined to another one-view hand by person and side)
+  whose detections pair consistently with a stereo hand's lone other view is that hand (``one_view_pair_min_frames``,
+  :func:`hands3d.association.one_view.hands_paired_in_stereo`).
 """
 
 from __future__ import annotations
@@ -141,6 +142,8 @@ def test_a_one_view_hand_joined_to_another_by_person_and_side_alone_still_joins_
     owners, kept = hands_paired_in_stereo([earlier, hand], views, cand, held, 1, [1, 1], params.cross_view_gate_px, 3)
     assert owners == [1, 0]  # the earlier hand stays itself; the later one is the stereo hand's
     assert np.array_equal(kept[1], hand.rows)
+    # joined to another stereo hand (1 of 2) by person and side: left alone, though it pairs with stereo hand 0
+    assert hands_paired_in_stereo([hand], views, cand, held, 2, [1], params.cross_view_gate_px, 3)[0] == [1]
 
 
 def test_where_the_stereo_hand_already_holds_that_camera_the_one_view_detection_goes_to_no_hand():

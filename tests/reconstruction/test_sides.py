@@ -7,9 +7,10 @@ import pandas as pd
 import pytest
 
 from hands3d.evaluation.identity import track_identity_metrics
+from hands3d.reconstruction.final_tracks import tracks_with_final_sides
 from hands3d.reconstruction.params import ReconstructionParams, SideParams
 from hands3d.reconstruction.pipeline import reconstruct_session
-from hands3d.reconstruction.sides import decide_sides, tracks_with_final_sides
+from hands3d.reconstruction.sides import decide_sides
 
 from fixtures import hand_pose, landmarks_from_hands, udiva_like_rig
 
@@ -66,13 +67,17 @@ def _hands3d(rows: list[tuple[int, int, int, str]]) -> pd.DataFrame:
 def test_the_tracks_take_each_hands_final_side_and_a_hand_without_3d_keeps_its_own():
     tracks = _tracks([(0, "FC1", 0, 0, 0, "Left"), (0, "FC2", 1, 0, 0, "Left"), (0, "FC1", 1, 1, 1, "Right"),
                       (1, "FC1", 0, 0, 0, "Left"), (1, "FC1", 1, 1, 1, "Right"), (2, "FC2", 0, 2, 1, "Left")])
-    hands3d = _hands3d([(0, 0, 0, "Right"), (1, 0, 0, "Right"), (0, 1, 1, "Right")])  # hand 2: no 3D
-    out = tracks_with_final_sides(tracks, hands3d)
+    # hand 0: 3D in frame 0 only, its frame-1 detection takes that side too; hand 2: no 3D at all
+    hands3d = _hands3d([(0, 0, 0, "Right"), (0, 1, 1, "Right")])
+    out = tracks_with_final_sides(tracks, hands3d, "h3")
     assert out["side"].tolist() == ["Right", "Right", "Right", "Right", "Right", "Left"]
     pd.testing.assert_frame_equal(out.drop(columns="side"), tracks.drop(columns="side"))
     assert tracks["side"].tolist()[0] == "Left"  # the input is not modified
     # nothing reconstructed: the association's sides throughout
-    pd.testing.assert_frame_equal(tracks_with_final_sides(tracks, hands3d.iloc[:0]), tracks)
+    pd.testing.assert_frame_equal(tracks_with_final_sides(tracks, hands3d.iloc[:0], "h3"), tracks)
+    # no tracks at all but 3D hands: not of one run
+    with pytest.raises(ValueError, match=r"h3: hand_id\(s\) \[0, 1\] that the tracks table does not have"):
+        tracks_with_final_sides(tracks.iloc[:0], hands3d, "h3")
 
 
 def test_tables_not_of_one_run_are_refused_with_the_source_named():
@@ -80,9 +85,9 @@ def test_tables_not_of_one_run_are_refused_with_the_source_named():
     with pytest.raises(ValueError, match=r"h3\.parquet: hand_id\(s\) \[0\] with more than one"):
         tracks_with_final_sides(tracks, _hands3d([(0, 0, 0, "Right"), (1, 0, 0, "Left")]), "h3.parquet")
     with pytest.raises(ValueError, match=r"hand_id\(s\) \[7\] that the tracks table does not have"):
-        tracks_with_final_sides(tracks, _hands3d([(0, 7, 0, "Right")]))
+        tracks_with_final_sides(tracks, _hands3d([(0, 7, 0, "Right")]), "h3")
     with pytest.raises(ValueError, match=r"hand_id\(s\) \[1\] of another person"):
-        tracks_with_final_sides(tracks, _hands3d([(0, 1, 0, "Right")]))
+        tracks_with_final_sides(tracks, _hands3d([(0, 1, 0, "Right")]), "h3")
 
 
 def test_the_track_side_metric_scores_the_side_decided_from_the_3d_hands():
@@ -92,6 +97,6 @@ def test_the_track_side_metric_scores_the_side_decided_from_the_3d_hands():
     hands3d = reconstruct_session(landmarks, tracks, CAMERAS, ReconstructionParams()).hands3d
     oracle = tracks.assign(side="Right")  # the truth: every detection is person 0's right hand
     assert track_identity_metrics(oracle, tracks)["track_side_accuracy"] == 0.0
-    final = tracks_with_final_sides(tracks, hands3d)
+    final = tracks_with_final_sides(tracks, hands3d, "hands3d")
     assert track_identity_metrics(oracle, final)["track_side_accuracy"] == 1.0
     assert track_identity_metrics(oracle, final)["track_person_accuracy"] == 1.0

@@ -11,7 +11,9 @@ track_person_accuracy, track_side_accuracy, one_view_person_accuracy
 (:func:`hands3d.evaluation.identity.track_identity_metrics`), frames_to_recover_max and confused_pair_fraction
 (as :func:`hands3d.evaluation.identity.identity_pairing_metrics`), and ids_per_hand: the mean over the true hands of
 the number of hand_ids their detections carry (``ids_max`` the largest). No reconstruction runs, so this is seconds a
-session: it measures what an association change does to identity, not to 3D (for that, the benchmark itself).
+session: it measures what an association change does to identity, not to 3D (for that, the benchmark itself). Its
+track_side_accuracy is the association's side; the workflow's evaluation.json scores each hand's side as its final
+3D hands decided it (:mod:`hands3d.reconstruction.final_tracks`), which this does not reconstruct.
 
 It prints, per variant, how many sessions meet each of the issue's targets that these metrics carry (track person
 and side >= 0.99, one-view person >= 0.99, frames_to_recover <= 5, ids_per_hand <= 1.2), their mean and worst, and

@@ -381,19 +381,42 @@ def markdown(table: pd.DataFrame, digits: int = 3) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: instruction sets whose presence changes the numerics of MediaPipe's (XNNPACK's) kernels
+SIMD_FLAGS = ("avx2", "fma", "avx512f")
+
+
+def cpu_description(cpuinfo: str) -> str:
+    """'AMD EPYC (family 26, model 2, stepping 1; avx2 fma)' from the text of /proc/cpuinfo (its first CPU): the
+    model name alone does not tell two CPUs apart (a virtual machine may report just 'AMD EPYC'). '' when the text
+    names no model."""
+    fields: dict[str, str] = {}
+    for line in cpuinfo.splitlines():
+        if not line.strip():
+            break  # the first CPU's block only
+        key, _, value = line.partition(":")
+        fields.setdefault(key.strip().lower(), value.strip())
+    model = fields.get("model name", "")
+    if not model:
+        return ""
+    ids = ", ".join(f"{label} {fields[k]}" for k, label in (("cpu family", "family"), ("model", "model"),
+                                                          ("stepping", "stepping")) if fields.get(k))
+    flags = set(fields.get("flags", "").split())
+    simd = " ".join(f for f in SIMD_FLAGS if f in flags) or "none of " + "/".join(SIMD_FLAGS)
+    return f"{model} ({ids + '; ' if ids else ''}{simd})"
+
+
 def machine_description() -> str:
-    """'AMD EPYC, 2 CPUs, mediapipe 0.10.21': the CPU model (/proc/cpuinfo, else the platform's), the CPUs this
-    process may use and MediaPipe's version. The same seeds and code give other landmarks, and other metrics, on
-    another CPU (README, "Scenario benchmark"), so a table says where it was measured."""
+    """'AMD EPYC (family 26, model 2, stepping 1; avx2 fma), 2 CPUs, mediapipe 0.10.21': the CPU
+    (:func:`cpu_description` of /proc/cpuinfo, else the platform's name), the CPUs this process may use and
+    MediaPipe's version. The same seeds and code give other landmarks, and other metrics, on another CPU (README,
+    "Scenario benchmark"), so a table says where it was measured."""
     import platform
     from importlib.metadata import PackageNotFoundError, version
 
-    model = ""
     try:
-        model = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
-                      if line.lower().startswith("model name")), "")
+        model = cpu_description(Path("/proc/cpuinfo").read_text())
     except OSError:
-        pass
+        model = ""
     model = model or platform.processor() or platform.machine() or "unknown CPU"
     cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     try:

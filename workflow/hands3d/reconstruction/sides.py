@@ -9,9 +9,9 @@ votes sum to at least ``sides.min_evidence`` for the other side is relabelled. O
 right hand: per person, tracks are decided strongest evidence first, and a track that would share its side with
 an already decided track of the same person over more than ``sides.max_overlap`` of its frames takes the other.
 Tracks of person -1 (no body) are decided alone. The tracks table keeps the association's side; hands3d's is
-this one, and :func:`tracks_with_final_sides` gives the tracks that side wherever their hand has 3D hand-frames
-(the overlays, the track timeline and the track identity metrics read the tracks through it, so that a hand has
-one side in every output).
+this one, and :func:`hands3d.reconstruction.final_tracks.tracks_with_final_sides` gives the tracks that side
+wherever their hand has 3D hand-frames (the overlays, the track timeline and the track identity metrics read the
+tracks through it, so that a hand has one side in every output).
 """
 
 from __future__ import annotations
@@ -21,7 +21,6 @@ from dataclasses import replace
 from typing import Sequence
 
 import numpy as np
-import pandas as pd
 
 from hands3d.geometry.camera import Camera
 from hands3d.geometry.handedness import chirality
@@ -81,32 +80,3 @@ def final_sides(hands: Hands, obs: HandObservations, cameras: Sequence[Camera], 
         log.info("sides: %d track(s) relabelled from their 3D hands: %s", len(changed),
                  ", ".join(f"{h} -> {sides[h]} ({votes[h]:+.1f})" for h in changed))
     return replace(hands, keys=keys.assign(side=keys["hand_id"].map(sides).to_numpy()))
-
-
-def tracks_with_final_sides(tracks: pd.DataFrame, hands3d: pd.DataFrame, source: str = "hands3d") -> pd.DataFrame:
-    """The tracks table with each hand's side as hands3d gives it (decided from its final 3D hands, module
-    docstring), for every hand_id that has hand-frames in hands3d; a hand without any (seen by one camera only and
-    not placed, or every hand-frame filtered out) keeps the association's side. Rows, their order and every
-    other column are unchanged.
-
-    tracks: the tracks table (R rows); hands3d: the hands3d table reconstructed from it. Raises ValueError, naming
-    `source` (the files, for the message), when hands3d gives one hand_id two sides, or a person or hand_id the
-    tracks do not have: the two tables are not of one run.
-    """
-    if hands3d.empty or tracks.empty:
-        return tracks.copy()
-    identity = hands3d[["hand_id", "person", "side"]].drop_duplicates()
-    twice = identity["hand_id"][identity["hand_id"].duplicated()].unique()
-    if twice.size:
-        raise ValueError(f"{source}: hand_id(s) {sorted(twice.tolist())} with more than one person or side")
-    tracked = tracks[["hand_id", "person"]].drop_duplicates("hand_id").set_index("hand_id")["person"]
-    unknown = sorted(set(identity["hand_id"].tolist()) - set(tracked.index.tolist()))
-    if unknown:
-        raise ValueError(f"{source}: hand_id(s) {unknown} that the tracks table does not have (not of one run)")
-    final = identity.set_index("hand_id")
-    moved = final.index[final["person"].to_numpy() != tracked.loc[final.index].to_numpy()]
-    if moved.size:
-        raise ValueError(f"{source}: hand_id(s) {sorted(moved.tolist())} of another person than in the tracks table "
-                         "(not of one run)")
-    side = tracks["hand_id"].map(final["side"])
-    return tracks.assign(side=side.where(side.notna(), tracks["side"]).astype(object))
