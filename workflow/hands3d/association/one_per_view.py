@@ -44,10 +44,14 @@ def one_detection_per_view(records: Sequence[tuple[int, int, int, int]], views: 
     if not twice.any():
         return table
     own_of = dict(tuple(table[~twice].groupby(["view", "group"])))  # each hand's single detections per camera
+    view_of = table["view"].to_numpy()
+    row_of = pd.Series(np.zeros(len(table), dtype=np.int64), index=table.index)  # each record's row in its view
+    for v in np.unique(view_of):
+        row_of[view_of == v] = detection_rows(views[v], table[view_of == v])
 
     def pixels(v: int, rows: pd.DataFrame) -> np.ndarray:
-        """(K, 21, 2) the pixels of camera v's detections (frame, detection) in `rows` (a few hand-frames)."""
-        return views[v].pixels[detection_rows(views[v], rows)]
+        """(K, 21, 2) the pixels of camera v's detections in `rows` (records of `table`)."""
+        return views[v].pixels[row_of.loc[rows.index].to_numpy()]
 
     drop: list[int] = []
     for (frame, v, group), rows in table[twice].groupby(["frame", "view", "group"], sort=False):
