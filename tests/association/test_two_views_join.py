@@ -127,7 +127,6 @@ def test_a_one_view_hand_that_pairs_with_a_stereo_hands_lone_view_is_that_hand()
     assert hands_paired_in_stereo([hand], views, cand, held, n_stereo, [0], params.cross_view_gate_px, 3)[0] == [0]
 
 
-
 def test_a_one_view_hand_joined_to_another_by_person_and_side_alone_still_joins_the_stereo_hand_it_pairs_with():
     """The one-view hand of camera 2 (person 0's right hand, frames 30-59) was joined, by the person and side it was
     given, to an earlier one-view hand of camera 2 (person 1's left hand, frames 0-29, never at the same time). Its

@@ -110,8 +110,8 @@ Method, per frame ``t``:
    not joined to a stereo hand (on its own, or joined to another one-view hand by person and side) whose detections
    pair consistently with a stereo hand's lone other view in at least ``one_view_pair_min_frames`` frames and in
    most of the frames where that hand holds the other camera alone is that hand, whatever person and side it was
-   given (:func:`hands3d.association.one_view.hands_paired_in_stereo`): two
-   views that triangulate into one hand outrank how each was tracked.
+   given (:func:`hands3d.association.one_view.hands_paired_in_stereo`): two views that triangulate into one hand
+   outrank how each was tracked.
 
 hand_id is numbered 0..n-1 in order of first appearance (frame, then camera order, then detection).
 Only the first two cameras form pairs.

@@ -483,9 +483,9 @@ def hands_paired_in_stereo(hands: list[OneViewHand], views: Sequence[ViewDetecti
     released by one camera and continued by the other's one-view hand). Two views that triangulate into one hand
     outrank how each was tracked: the one-view hand k (owners[k] >= n_stereo: joined to no stereo hand, on its own
     or joined to another one-view hand by their person and side alone) is stereo hand g's when, in at least
-    `min_pairs` frames and in more than half of the frames where g holds the other
-    camera's detection alone, that detection and k's pair consistently (candidates' ``fill_cost`` at most `gate_px`,
-    the two views not looking like two hands). Of several such stereo hands, the one with the most such frames. The
+    `min_pairs` frames and in more than half of the frames where g holds the other camera's detection alone, that
+    detection and k's pair consistently (candidates' ``fill_cost`` at most `gate_px`, the two views not looking like
+    two hands). Of several such stereo hands, the one with the most such frames. The
     hands are taken in order, and a joined hand's detections count as g's for the next.
 
     held: the stereo hands' detections as records (frame, view, row, group), row the detection's index in its view;
